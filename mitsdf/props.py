@@ -1,0 +1,65 @@
+"""Reading and validating XML properties of the mitsdf plugins.
+
+Every error names the plugin and the parameter, so a bad scene fails at load with a message a
+user can act on. Nothing is clamped: a value out of range is refused.
+"""
+
+import math
+
+import mitsuba as mi
+
+
+class ParameterError(ValueError):
+    pass
+
+
+def fail(plugin, name, why):
+    raise ParameterError(f"{plugin}: parameter '{name}' {why}")
+
+
+def check_finite(plugin, name, values):
+    if not all(math.isfinite(v) for v in values):
+        fail(plugin, name, f"must be finite (got {list(values)})")
+
+
+def read_float(props, plugin, name, default, positive=False):
+    value = props.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        fail(plugin, name, f"must be a float (got {type(value).__name__})")
+    value = float(value)
+    check_finite(plugin, name, [value])
+    if positive and not value > 0:
+        fail(plugin, name, f"must be > 0 (got {value})")
+    return value
+
+
+def read_vector(props, plugin, name, default, positive=False):
+    """A point or vector given as <point>, <vector> or a single <float> (all three components)."""
+    value = props.get(name, default)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [float(value)] * 3
+    try:
+        comps = [float(value[i]) for i in range(3)]
+    except Exception:
+        fail(plugin, name, f"must be a point or vector (got {type(value).__name__})")
+    check_finite(plugin, name, comps)
+    if positive and not all(c > 0 for c in comps):
+        fail(plugin, name, f"must have every component > 0 (got {comps})")
+    return comps
+
+
+def read_string(props, plugin, name, default):
+    value = props.get(name, default)
+    if not isinstance(value, str):
+        fail(plugin, name, f"must be a string (got {type(value).__name__})")
+    return value
+
+
+def reject_unknown(props, plugin, known):
+    """Mitsuba would also refuse them, but later and without saying what is accepted."""
+    unknown = [k for k in props.unqueried() if not k.startswith("_arg_")]
+    if unknown:
+        raise ParameterError(
+            f"{plugin}: unknown parameter(s) {', '.join(repr(k) for k in unknown)}; "
+            f"accepted: {', '.join(sorted(known))}"
+        )

@@ -1,0 +1,155 @@
+"""The one sphere tracer: a Dr.Jit symbolic loop that every SDF shape is traced with.
+
+Conventions: the ray is o + t d in the shape's local frame, where ``d`` need not be unit
+(``to_world`` may scale); ``t`` is the caller's (world) ray parameter. ``distance(q)`` is the
+shape's signed distance bound in local units and ``step_scale`` = 1 / (L |d|) turns it into a
+safe step in t, L being the Lipschitz bound of everything applied before the primitive.
+
+Termination, per ray:
+- hit: the safe step falls below the hit tolerance ``epsilon * t`` (pixel-footprint style:
+  ``epsilon`` is a relative distance, the angle a pixel subtends is a natural choice) or below
+  the float resolution of the local point, whichever is larger. Stepping below the float
+  resolution makes no progress, so such a ray is treated as hit, not stalled.
+- miss: t leaves [tmin, tmax] (the shape's bounds, clipped to the nearest hit so far).
+- exhausted: ``max_steps`` evaluations without either. Such a ray is reported as a miss
+  (``TraceResult.exhausted`` says which rays they were); bounds clipping keeps the steps a
+  near-miss of one shape spends from being taken away from another.
+
+A ray that starts inside the solid (negative distance) marches on |distance| and reports the
+exit point, as Mitsuba's analytic sphere does for rays from inside.
+
+Over-relaxation (Keinert et al. 2014, "Enhanced Sphere Tracing"): ``relaxation`` = w > 1 steps
+w times the safe radius; when the new unbounding sphere does not overlap the previous one the
+step may have skipped a surface, so the ray goes back to the previous point plus its safe
+radius and continues with w = 1. ``relaxation_fallback=False`` drops that check (measured in
+the benchmark; unsafe).
+
+A hit is then polished by ``newton_steps`` Newton iterations of distance(o + t d) = 0 along
+the ray, with the exact derivative from forward-mode AD; this removes the O(epsilon t) bias of
+stopping early (a correction larger than NEWTON_REACH * t, a grazing ray, is refused).
+"""
+
+from dataclasses import dataclass, fields
+
+import drjit as dr
+import mitsuba as mi
+
+# Relative float resolution of a local coordinate: a step below it makes no progress.
+FLOAT_GUARD = 4.0 * 2.0 ** -23
+# Largest Newton correction accepted after a hit, relative to t.
+NEWTON_REACH = 0.05
+
+
+@dataclass(frozen=True)
+class TracerSettings:
+    max_steps: int = 256            # distance evaluations per ray and shape
+    epsilon: float = 1e-4           # hit tolerance, relative to t
+    relaxation: float = 1.0         # over-relaxation factor w in [1, 2)
+    relaxation_fallback: bool = True
+    newton_steps: int = 2           # polishing iterations after a hit (0: off)
+
+    def __post_init__(self):
+        def bad(name, why):
+            raise ValueError(f"mitsdf tracer: setting '{name}' {why}")
+        if not isinstance(self.max_steps, int) or self.max_steps < 1:
+            bad("max_steps", f"must be an integer >= 1 (got {self.max_steps!r})")
+        if not (self.epsilon >= 0.0 and self.epsilon < 1.0):
+            bad("epsilon", f"must be in [0, 1) (got {self.epsilon!r})")
+        if not (1.0 <= self.relaxation < 2.0):
+            bad("relaxation", f"must be in [1, 2) (got {self.relaxation!r})")
+        if not isinstance(self.newton_steps, int) or self.newton_steps < 0:
+            bad("newton_steps", f"must be an integer >= 0 (got {self.newton_steps!r})")
+
+    @classmethod
+    def make(cls, settings=None, **overrides):
+        if settings is None:
+            settings = cls()
+        unknown = set(overrides) - {f.name for f in fields(cls)}
+        if unknown:
+            raise TypeError(f"mitsdf tracer: unknown setting(s) {sorted(unknown)}; "
+                            f"accepted: {[f.name for f in fields(cls)]}")
+        if not overrides:
+            return settings
+        return cls(**{**{f.name: getattr(settings, f.name) for f in fields(cls)}, **overrides})
+
+
+@dataclass
+class TraceResult:
+    t: mi.Float          # hit distance (inf where not hit)
+    hit: mi.Bool
+    steps: mi.UInt32     # distance evaluations spent
+    exhausted: mi.Bool   # ran out of max_steps
+
+
+def hit_tolerance(t, origin_scale, settings):
+    """Tolerance in t at parameter t: relative epsilon, floored at the float resolution."""
+    return dr.maximum(settings.epsilon * t, FLOAT_GUARD * (origin_scale + t))
+
+
+def sphere_trace(distance, o, d, tmin, tmax, step_scale, settings, active=True):
+    # In t units: |o| / |d| is where the local coordinates' float resolution starts.
+    origin_scale = dr.norm(o) / dr.norm(d)
+    w_max = mi.Float(settings.relaxation)
+    relaxed = settings.relaxation > 1.0
+    check = relaxed and settings.relaxation_fallback
+
+    active = mi.Bool(active) & (tmin <= tmax)
+    t = dr.select(active, dr.maximum(tmin, 0.0), 0.0)   # current ray parameter
+    sign = mi.Float(1.0)                                 # -1 once a ray is found to start inside
+    hit = mi.Bool(False)
+    steps = mi.UInt32(0)                                 # distance evaluations so far
+    r_prev = mi.Float(0.0)                               # safe radius at the previous point
+    t_prev = mi.Float(t)                                 # the previous point
+    w = mi.Float(w_max)                                  # current relaxation (1 after a fallback)
+
+    def cond(t, sign, hit, steps, r_prev, t_prev, w, active):
+        return active
+
+    def body(t, sign, hit, steps, r_prev, t_prev, w, active):
+        f = distance(dr.fma(d, t, o)) * step_scale
+        sign = dr.select(steps == 0, dr.select(f < 0, -1.0, 1.0), sign)
+        r = f * sign                                     # safe radius in t (>= 0 unless crossed)
+        steps += 1
+        if check:
+            # The unbounding spheres at t_prev and t must overlap, else the relaxed step may
+            # have jumped over a surface: go back and take the safe step instead.
+            failed = (w > 1.0) & (r_prev + dr.abs(r) < t - t_prev)
+        else:
+            failed = mi.Bool(False)
+        converged = ~failed & (r < hit_tolerance(t, origin_scale, settings))
+        hit |= converged
+        t_next = dr.select(failed, t_prev + r_prev, dr.fma(r, w, t))
+        w = dr.select(failed, 1.0, w)
+        t_prev = dr.select(failed, t_prev, t)
+        r_prev = dr.select(failed, r_prev, r)
+        t = dr.select(converged, t, t_next)
+        active &= ~converged & (t <= tmax) & (steps < settings.max_steps)
+        return t, sign, hit, steps, r_prev, t_prev, w, active
+
+    t, sign, hit, steps, r_prev, t_prev, w, active = dr.while_loop(
+        state=(t, sign, hit, steps, r_prev, t_prev, w, active),
+        cond=cond, body=body, labels=("t", "sign", "hit", "steps", "r_prev", "t_prev", "w", "active"),
+        label="mitsdf.sphere_trace")
+    exhausted = ~hit & (steps >= settings.max_steps) & (t <= tmax)
+
+    for _ in range(settings.newton_steps):
+        t = newton_polish(distance, o, d, t, hit, origin_scale, step_scale, settings)
+    hit &= t <= tmax
+    return TraceResult(dr.select(hit, t, dr.inf), hit, steps, exhausted)
+
+
+def newton_polish(distance, o, d, t, hit, origin_scale, step_scale, settings):
+    """One Newton iteration of distance(o + t d) = 0, with dF/dt from forward-mode AD."""
+    with dr.resume_grad():
+        tt = mi.Float(dr.detach(t))
+        dr.enable_grad(tt)
+        f = distance(dr.fma(d, tt, o))
+        dr.forward_from(tt)
+        dfdt = dr.detach(dr.grad(f))
+        f = dr.detach(f)
+    dt = -f / dfdt
+    # The loop stopped with a safe radius below one tolerance; a bound (the ellipsoid's, a
+    # distortion's) can be tens of times below the true distance, so the root may be further.
+    # A correction beyond NEWTON_REACH * t is a near-grazing ray: ill-conditioned, refused.
+    ok = hit & dr.isfinite(dt) & (dr.abs(dt) <= NEWTON_REACH * t)
+    return dr.select(ok, t + dt, t)

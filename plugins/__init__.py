@@ -1,0 +1,5 @@
+"""mitsdf's Mitsuba plugins, one class per module; each module registers its plugin for the
+active variant on import (``mitsdf.register`` re-imports them for another variant)."""
+
+SHAPES = ("sdf_sphere", "sdf_box", "sdf_torus", "sdf_ellipsoid", "sdf_plane")
+MODULES = ("sdf_shape",) + SHAPES

@@ -1,0 +1,52 @@
+"""sdf_plane: the infinite plane dot(normal, q) = offset, solid on the side opposite ``normal``.
+
+=========== ====== =============================================
+``normal``  vector plane normal, not zero (0 1 0)
+``offset``  float  the plane is dot(normal, q) = offset (0)
+=========== ====== =============================================
+
+Plus the common SDF parameters (see ``sdf_shape``). Distance: exact. Undistorted, the plane is
+intersected in closed form and never marched; distorted, rays are clipped to the slab the
+distortion can reach. Its carrier marks a single point of the plane in ``scene.bbox()``.
+
+.. code-block:: xml
+
+    <shape type="sdf_plane">
+        <vector name="normal" value="0, 1, 0"/>
+        <float name="offset" value="-1"/>
+    </shape>
+"""
+
+import math
+
+import drjit as dr
+import mitsuba as mi
+
+from mitsdf import primitives
+from mitsdf.plugins.sdf_shape import Param, SDFShape
+from mitsdf.props import fail
+
+
+class SDFPlane(SDFShape):
+    PARAMS = (Param("normal", "vector", [0.0, 1.0, 0.0]), Param("offset", "float", 0.0))
+
+    def validate(self, values):
+        if math.sqrt(sum(v * v for v in values["normal"])) == 0.0:
+            fail(self.plugin, "normal", "must not be the zero vector")
+
+    def distance(self, q):
+        n = self.params["normal"]
+        inv_norm = dr.rsqrt(dr.squared_norm(n))
+        return primitives.plane(q, n * inv_norm, self.params["offset"] * inv_norm)
+
+    def local_bounds(self):
+        n = self.values["normal"]
+        norm = math.sqrt(sum(v * v for v in n))
+        return "slab", [v / norm for v in n], self.values["offset"] / norm
+
+    def exact_intersection(self, o, d):
+        n = self.params["normal"]
+        return (self.params["offset"] - dr.dot(n, o - self.center)) / dr.dot(n, d)
+
+
+mi.register_shape("sdf_plane", SDFPlane)
