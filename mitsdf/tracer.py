@@ -26,7 +26,12 @@ the benchmark; unsafe).
 
 A hit is then polished by ``newton_steps`` Newton iterations of distance(o + t d) = 0 along
 the ray, with the exact derivative from forward-mode AD; this removes the O(epsilon t) bias of
-stopping early (a correction larger than NEWTON_REACH * t, a grazing ray, is refused).
+stopping early. An iteration is kept only if it reduces |distance| and the ray still enters
+the surface there.
+
+A graze (the ray came within tolerance but does not enter the surface where it stopped) is
+not a hit: its normal would face along the ray, the seed's black spots. The march goes on once
+from just beyond it, which also finds a crossing behind a near-miss of a thin feature.
 """
 
 from dataclasses import dataclass, fields
@@ -38,6 +43,8 @@ import mitsuba as mi
 FLOAT_GUARD = 4.0 * 2.0 ** -23
 # Largest Newton correction accepted after a hit, relative to t.
 NEWTON_REACH = 0.05
+# A graze is left by restarting this many hit tolerances beyond it.
+GRAZE_SKIP = 4.0
 
 
 @dataclass(frozen=True)
@@ -89,18 +96,32 @@ def hit_tolerance(t, origin_scale, settings):
 def sphere_trace(distance, o, d, tmin, tmax, step_scale, settings, active=True):
     # In t units: |o| / |d| is where the local coordinates' float resolution starts.
     origin_scale = dr.norm(o) / dr.norm(d)
-    w_max = mi.Float(settings.relaxation)
+    active = mi.Bool(active) & (tmin <= tmax)
+    t0 = dr.select(active, dr.maximum(tmin, 0.0), 0.0)
+    t, sign, hit, steps = _march(distance, o, d, t0, mi.Float(1.0), mi.UInt32(0), tmax,
+                                 step_scale, origin_scale, settings, active)
+    t, entering = _polish(distance, o, d, t, sign, hit, settings)
+    graze = hit & ~entering           # see the module docstring
+    restart = t + GRAZE_SKIP * hit_tolerance(t, origin_scale, settings)
+    t2, _, hit2, steps = _march(distance, o, d, restart, sign, steps, tmax, step_scale,
+                                origin_scale, settings, graze)
+    t2, entering2 = _polish(distance, o, d, t2, sign, hit2, settings)
+    t = dr.select(graze, t2, t)
+    hit = dr.select(graze, hit2 & entering2, hit)
+    exhausted = ~hit & (steps >= settings.max_steps) & (t <= tmax)
+    hit &= t <= tmax
+    return TraceResult(dr.select(hit, t, dr.inf), hit, steps, exhausted)
+
+
+def _march(distance, o, d, t, sign, steps, tmax, step_scale, origin_scale, settings, active):
+    """The symbolic loop. ``sign`` is decided at the first evaluation (``steps == 0``)."""
     relaxed = settings.relaxation > 1.0
     check = relaxed and settings.relaxation_fallback
-
-    active = mi.Bool(active) & (tmin <= tmax)
-    t = dr.select(active, dr.maximum(tmin, 0.0), 0.0)   # current ray parameter
-    sign = mi.Float(1.0)                                 # -1 once a ray is found to start inside
     hit = mi.Bool(False)
-    steps = mi.UInt32(0)                                 # distance evaluations so far
-    r_prev = mi.Float(0.0)                               # safe radius at the previous point
-    t_prev = mi.Float(t)                                 # the previous point
-    w = mi.Float(w_max)                                  # current relaxation (1 after a fallback)
+    r_prev = mi.Float(0.0)                    # safe radius at the previous point
+    t_prev = mi.Float(t)                      # the previous point
+    w = mi.Float(settings.relaxation)         # current relaxation (1 after a fallback)
+    active = mi.Bool(active) & (steps < settings.max_steps)
 
     def cond(t, sign, hit, steps, r_prev, t_prev, w, active):
         return active
@@ -108,7 +129,7 @@ def sphere_trace(distance, o, d, tmin, tmax, step_scale, settings, active=True):
     def body(t, sign, hit, steps, r_prev, t_prev, w, active):
         f = distance(dr.fma(d, t, o)) * step_scale
         sign = dr.select(steps == 0, dr.select(f < 0, -1.0, 1.0), sign)
-        r = f * sign                                     # safe radius in t (>= 0 unless crossed)
+        r = f * sign                          # safe radius in t (>= 0 unless crossed)
         steps += 1
         if check:
             # The unbounding spheres at t_prev and t must overlap, else the relaxed step may
@@ -126,30 +147,38 @@ def sphere_trace(distance, o, d, tmin, tmax, step_scale, settings, active=True):
         active &= ~converged & (t <= tmax) & (steps < settings.max_steps)
         return t, sign, hit, steps, r_prev, t_prev, w, active
 
-    t, sign, hit, steps, r_prev, t_prev, w, active = dr.while_loop(
-        state=(t, sign, hit, steps, r_prev, t_prev, w, active),
-        cond=cond, body=body, labels=("t", "sign", "hit", "steps", "r_prev", "t_prev", "w", "active"),
+    t, sign, hit, steps, *_ = dr.while_loop(
+        state=(t, sign, hit, steps, r_prev, t_prev, w, active), cond=cond, body=body,
+        labels=("t", "sign", "hit", "steps", "r_prev", "t_prev", "w", "active"),
         label="mitsdf.sphere_trace")
-    exhausted = ~hit & (steps >= settings.max_steps) & (t <= tmax)
+    return t, sign, hit, steps
 
+
+def _polish(distance, o, d, t, sign, hit, settings):
+    """Newton iterations on the hits; also whether each ray enters the surface at the final
+    point (sign * dF/dt < 0).
+
+    An iteration is kept only if it brings |F| down and the ray still enters there: near a
+    graze the linearisation's root lies past the closest approach, where there is no surface.
+    """
+    f, dfdt = _distance_and_slope(distance, o, d, t)
     for _ in range(settings.newton_steps):
-        t = newton_polish(distance, o, d, t, hit, origin_scale, step_scale, settings)
-    hit &= t <= tmax
-    return TraceResult(dr.select(hit, t, dr.inf), hit, steps, exhausted)
+        dt = -f / dfdt
+        ok = hit & dr.isfinite(dt) & (dr.abs(dt) <= NEWTON_REACH * t)
+        t_new = dr.select(ok, t + dt, t)
+        f_new, dfdt_new = _distance_and_slope(distance, o, d, t_new)
+        better = ok & (dr.abs(f_new) < dr.abs(f)) & (sign * dfdt_new < 0)
+        t = dr.select(better, t_new, t)
+        f = dr.select(better, f_new, f)
+        dfdt = dr.select(better, dfdt_new, dfdt)
+    return t, sign * dfdt < 0
 
 
-def newton_polish(distance, o, d, t, hit, origin_scale, step_scale, settings):
-    """One Newton iteration of distance(o + t d) = 0, with dF/dt from forward-mode AD."""
+def _distance_and_slope(distance, o, d, t):
+    """distance(o + t d) and its derivative in t, by forward-mode AD."""
     with dr.resume_grad():
         tt = mi.Float(dr.detach(t))
         dr.enable_grad(tt)
         f = distance(dr.fma(d, tt, o))
         dr.forward_from(tt)
-        dfdt = dr.detach(dr.grad(f))
-        f = dr.detach(f)
-    dt = -f / dfdt
-    # The loop stopped with a safe radius below one tolerance; a bound (the ellipsoid's, a
-    # distortion's) can be tens of times below the true distance, so the root may be further.
-    # A correction beyond NEWTON_REACH * t is a near-grazing ray: ill-conditioned, refused.
-    ok = hit & dr.isfinite(dt) & (dr.abs(dt) <= NEWTON_REACH * t)
-    return dr.select(ok, t + dt, t)
+        return dr.detach(f), dr.detach(dr.grad(f))

@@ -54,9 +54,9 @@ def perpendiculars(d):
     return u, np.cross(d, u)
 
 
-def clear_rays(sdf, o, d, t_ref, t_end, h, rel=1e-3, chunk=2000):
+def clear_rays(sdf, o, d, t_ref, t_end, h, rel=1e-3, chunk=2000, t_start=0.0):
     """Rays that clearly hit or clearly miss, judged on ``sdf`` (float64, exact or a lower
-    bound of |distance|) sampled every h on [0, t_end]:
+    bound of |distance|) sampled every h on [t_start, t_end] (the span that holds the surface):
     - a miss is clear if sdf > rel * t everywhere;
     - a hit is clear if no local minimum of sdf before t_ref comes within rel * t of the
       surface (no near-graze in front of the hit) and the ray then goes deeper than
@@ -65,7 +65,7 @@ def clear_rays(sdf, o, d, t_ref, t_end, h, rel=1e-3, chunk=2000):
     clear = np.zeros(len(o), bool)
     for s in range(0, len(o), chunk):
         sl = slice(s, min(len(o), s + chunk))
-        ts = np.arange(0.0, t_end + h, h)[None, :]
+        ts = np.arange(t_start, t_end + h, h)[None, :]
         p = o[sl, None, :] + ts[..., None] * d[sl, None, :]
         f = sdf(p.reshape(-1, 3)).reshape(-1, ts.shape[1])
         margin = rel * ts + h / 2
