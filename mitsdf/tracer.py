@@ -128,7 +128,9 @@ def _march(distance, o, d, t, sign, steps, tmax, step_scale, origin_scale, setti
 
     def body(t, sign, hit, steps, r_prev, t_prev, w, active):
         f = distance(dr.fma(d, t, o)) * step_scale
-        sign = dr.select(steps == 0, dr.select(f < 0, -1.0, 1.0), sign)
+        tol = hit_tolerance(t, origin_scale, settings)
+        # Inside only if clearly so: a start within tolerance of the surface is outside.
+        sign = dr.select(steps == 0, dr.select(f < -tol, -1.0, 1.0), sign)
         r = f * sign                          # safe radius in t (>= 0 unless crossed)
         steps += 1
         if check:
@@ -137,7 +139,7 @@ def _march(distance, o, d, t, sign, steps, tmax, step_scale, origin_scale, setti
             failed = (w > 1.0) & (r_prev + dr.abs(r) < t - t_prev)
         else:
             failed = mi.Bool(False)
-        converged = ~failed & (r < hit_tolerance(t, origin_scale, settings))
+        converged = ~failed & (r < tol)
         hit |= converged
         t_next = dr.select(failed, t_prev + r_prev, dr.fma(r, w, t))
         w = dr.select(failed, 1.0, w)

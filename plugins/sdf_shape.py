@@ -25,6 +25,7 @@ The distortion and remap act on q = (inverse of to_world)(p) - center.
 import math
 
 import drjit as dr
+import numpy as np
 import mitsuba as mi
 
 from mitsdf import bounds as bounds_mod
@@ -33,6 +34,7 @@ from mitsdf.props import (ParameterError, check_finite, fail, read_float, read_s
                           read_vector, reject_unknown)
 from mitsdf.tracer import TraceResult, sphere_trace
 
+BOUNDS_PAD = 1e-3  # relative padding of the bounding box
 COMMON = ("center", "to_world", "bsdf", "distort_alpha", "distort_beta", "distort_axes",
           "remap_gamma", "remap_delta", "remap_epsilon")
 REMAP = ("remap_gamma", "remap_delta", "remap_epsilon")
@@ -85,7 +87,8 @@ class SDFShape(mi.Mesh):
         self.center = dr.opaque(mi.Point3f, read_vector(props, plugin, "center", [0, 0, 0]))
 
         to_world = props.get("to_world", mi.ScalarTransform4f())
-        self.to_world = mi.Transform4f(to_world)
+        # XML gives a float transform, a Python dict may give a double one.
+        self.to_world = mi.Transform4f(np.array(to_world.matrix, dtype=np.float32))
 
         alpha = read_float(props, plugin, "distort_alpha", 0.0)
         beta = read_float(props, plugin, "distort_beta", 0.0)
@@ -136,6 +139,9 @@ class SDFShape(mi.Mesh):
         c = _scalars(self.center)
         if kind == "box":
             lo, hi = self.domain.preimage_box(*data)
+            # Pad so that a ray enters the bounds clearly outside a surface that touches them.
+            pad = BOUNDS_PAD * max(max(abs(v) for v in lo), max(abs(v) for v in hi))
+            lo, hi = [v - pad for v in lo], [v + pad for v in hi]
             lo = [a + b for a, b in zip(lo, c)]
             hi = [a + b for a, b in zip(hi, c)]
             self.bound = ("box", dr.opaque(mi.Point3f, lo), dr.opaque(mi.Point3f, hi))
@@ -143,6 +149,8 @@ class SDFShape(mi.Mesh):
         else:
             n, h = data
             n, lo, hi = self.domain.preimage_slab(n, h, 0.0)
+            pad = BOUNDS_PAD * (abs(lo) + abs(hi)) + 1e-6
+            lo, hi = lo - pad, hi + pad
             shift = sum(a * b for a, b in zip(n, c))
             self.bound = ("slab", dr.opaque(mi.Vector3f, n), dr.opaque(mi.Float, lo + shift),
                           dr.opaque(mi.Float, hi + shift))

@@ -1,0 +1,54 @@
+"""to_world (rotation, translation, scale) gives the hits of rays transformed the other way."""
+
+import numpy as np
+import pytest
+
+import mitsuba as mi
+
+import reference as ref
+
+T = mi.ScalarTransform4f
+SHAPES = {
+    "sdf_sphere": {"radius": 0.8},
+    "sdf_box": {"half_extents": [0.9, 0.4, 0.6]},
+    "sdf_torus": {"major_radius": 0.9, "minor_radius": 0.3},
+    "sdf_ellipsoid": {"radii": [1.0, 0.5, 0.7]},
+    "sdf_plane": {"normal": [0.2, 1.0, 0.1], "offset": -0.3},
+    "sdf_sphere+distortion": {"radius": 0.8, "distort_alpha": 6.0, "distort_beta": 0.1},
+}
+TRANSFORMS = {
+    "rotate": T().rotate([1, 2, 3], 40),
+    "translate": T().translate([3, -2, 5]),
+    "scale": T().scale(2.5),
+    "all": T().translate([-1, 4, 2]).rotate([0, 1, 1], 75).scale(0.4),
+}
+
+
+def matrix(t):
+    return np.array(t.matrix, dtype=np.float64).reshape(4, 4)
+
+
+@pytest.mark.parametrize("name", SHAPES)
+@pytest.mark.parametrize("xf", TRANSFORMS)
+def test01_to_world_equals_inverse_transformed_rays(rng, name, xf):
+    kind = name.split("+")[0]
+    shape = dict(SHAPES[name], type=kind, center=[0.1, -0.2, 0.3])
+    M = matrix(TRANSFORMS[xf])
+    world = mi.load_dict({"type": "scene", "s": dict(shape, to_world=TRANSFORMS[xf])})
+    local = mi.load_dict({"type": "scene", "s": shape})
+
+    o_l, d_l = ref.rays_at(rng, 5000, np.zeros(3), 1.5, 4.0)
+    o_w = o_l @ M[:3, :3].T + M[:3, 3]
+    d_w = d_l @ M[:3, :3].T
+    scale = np.linalg.norm(d_w, axis=1)
+    t_w, n_w = ref.mitsdf_hits(world, o_w, d_w / scale[:, None])
+    t_l, n_l = ref.mitsdf_hits(local, o_l, d_l)
+
+    hit_w, hit_l = np.isfinite(t_w), np.isfinite(t_l)
+    assert hit_l.mean() > 0.2
+    assert (hit_w != hit_l).mean() < 2e-3                       # grazing rays may differ
+    both = hit_w & hit_l
+    assert np.percentile(np.abs(t_w[both] / scale[both] - t_l[both]) / t_l[both], 99) < 1e-4
+    # Normals transform with the inverse transpose.
+    n_expected = ref.unit(n_l[both] @ np.linalg.inv(M[:3, :3]))
+    assert np.percentile(ref.angle(n_w[both], n_expected), 99) < 1e-3
