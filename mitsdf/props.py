@@ -7,6 +7,7 @@ user can act on. Nothing is clamped: a value out of range is refused.
 import math
 
 import mitsuba as mi
+import numpy as np
 
 
 class ParameterError(ValueError):
@@ -63,3 +64,12 @@ def reject_unknown(props, plugin, known):
             f"{plugin}: unknown parameter(s) {', '.join(repr(k) for k in unknown)}; "
             f"accepted: {', '.join(sorted(known))}"
         )
+
+
+def read_transform(props, plugin, name="to_world"):
+    """An opaque-ready ``mi.Transform4f``; XML gives float transforms, Python dicts may give
+    double ones."""
+    value = props.get(name, mi.ScalarTransform4f())
+    matrix = np.array(value.matrix, dtype=np.float64)
+    check_finite(plugin, name, matrix.ravel().tolist())
+    return mi.Transform4f(matrix.astype(np.float32))

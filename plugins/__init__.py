@@ -2,4 +2,7 @@
 active variant on import (``mitsdf.register`` re-imports them for another variant)."""
 
 SHAPES = ("sdf_sphere", "sdf_box", "sdf_torus", "sdf_ellipsoid", "sdf_plane")
-MODULES = ("sdf_shape",) + SHAPES
+BSDFS = ("phong",)
+EMITTERS = ("sky_emitter", "firework", "ghost_sky")
+INTEGRATORS = ("sdf_phong",)
+MODULES = ("sdf_shape",) + SHAPES + BSDFS + EMITTERS + INTEGRATORS

@@ -25,13 +25,13 @@ The distortion and remap act on q = (inverse of to_world)(p) - center.
 import math
 
 import drjit as dr
-import numpy as np
 import mitsuba as mi
 
 from mitsdf import bounds as bounds_mod
 from mitsdf.domain import DomainMap
-from mitsdf.props import (ParameterError, check_finite, fail, read_float, read_string,
+from mitsdf.props import (check_finite, fail, read_float, read_string, read_transform,
                           read_vector, reject_unknown)
+from mitsdf.shadow import soft_shadow
 from mitsdf.tracer import TraceResult, sphere_trace
 
 BOUNDS_PAD = 1e-3  # relative padding of the bounding box
@@ -86,9 +86,7 @@ class SDFShape(mi.Mesh):
         self.params = {p.name: p.opaque(self.values[p.name]) for p in self.PARAMS}
         self.center = dr.opaque(mi.Point3f, read_vector(props, plugin, "center", [0, 0, 0]))
 
-        to_world = props.get("to_world", mi.ScalarTransform4f())
-        # XML gives a float transform, a Python dict may give a double one.
-        self.to_world = mi.Transform4f(np.array(to_world.matrix, dtype=np.float32))
+        self.to_world = read_transform(props, plugin)
 
         alpha = read_float(props, plugin, "distort_alpha", 0.0)
         beta = read_float(props, plugin, "distort_beta", 0.0)
@@ -145,6 +143,11 @@ class SDFShape(mi.Mesh):
             lo = [a + b for a, b in zip(lo, c)]
             hi = [a + b for a, b in zip(hi, c)]
             self.bound = ("box", dr.opaque(mi.Point3f, lo), dr.opaque(mi.Point3f, hi))
+            # Soft shadows see the shape from afar: outside a margin m its penumbra term
+            # k h / t >= k m / t is 1 for t <= k m, so this box is exact out to that distance.
+            m = 0.5 * math.sqrt(sum((b - a) ** 2 for a, b in zip(lo, hi)))
+            self.shadow_bound = ("box", dr.opaque(mi.Point3f, [v - m for v in lo]),
+                                 dr.opaque(mi.Point3f, [v + m for v in hi]))
             corners = [[(hi if (k >> i) & 1 else lo)[i] for i in range(3)] for k in range(8)]
         else:
             n, h = data
@@ -154,6 +157,7 @@ class SDFShape(mi.Mesh):
             shift = sum(a * b for a, b in zip(n, c))
             self.bound = ("slab", dr.opaque(mi.Vector3f, n), dr.opaque(mi.Float, lo + shift),
                           dr.opaque(mi.Float, hi + shift))
+            self.shadow_bound = self.bound   # a plane casts no penumbra on rays that miss it
             # An infinite plane has no finite box: the carrier marks its point nearest the centre.
             mid = 0.5 * (lo + hi)
             corners = [[ci + mid * ni for ci, ni in zip(c, n)]] * 8
@@ -224,13 +228,18 @@ class SDFShape(mi.Mesh):
             hit = mi.Bool(active) & (t >= 0) & (t <= tmax) & dr.isfinite(t)
             zero = mi.UInt32(0)
             return TraceResult(dr.select(hit, t, dr.inf), hit, zero, mi.Bool(False))
-        if self.bound[0] == "box":
-            t0, t1 = bounds_mod.clip_box(o, d, self.bound[1], self.bound[2])
-        else:
-            t0, t1 = bounds_mod.clip_slab(o, d, *self.bound[1:])
-        t1 = dr.minimum(t1, tmax)
+        t0, t1 = _clip(self.bound, o, d)
         step_scale = self._inv_lipschitz / dr.norm(d)
-        return sphere_trace(self.local_distance, o, d, t0, t1, step_scale, settings, active)
+        return sphere_trace(self.local_distance, o, d, t0, dr.minimum(t1, tmax), step_scale,
+                            settings, active)
+
+    def soft_shadow(self, ray, tmax, k, max_steps, settings, active=True):
+        """Penumbra factor in [0, 1] (0: blocked) of this shape along a shadow ray."""
+        o, d = self.local_ray(ray)
+        t0, t1 = _clip(self.shadow_bound, o, d)
+        step_scale = self._inv_lipschitz / dr.norm(d)
+        return soft_shadow(self.local_distance, o, d, t0, dr.minimum(t1, tmax), step_scale, k,
+                           max_steps, settings, active)
 
     def exact_intersection(self, o, d):
         """A closed form, where the undistorted primitive has one worth using (else None)."""
@@ -254,6 +263,12 @@ class SDFShape(mi.Mesh):
         if d.remap is not None:
             extra += f", remap(gamma, delta, epsilon={d.remap})"
         return f"{type(self).__name__}[{vals}, center={_scalars(self.center)}{extra}]"
+
+
+def _clip(bound, o, d):
+    if bound[0] == "box":
+        return bounds_mod.clip_box(o, d, bound[1], bound[2])
+    return bounds_mod.clip_slab(o, d, *bound[1:])
 
 
 def _det3(a):

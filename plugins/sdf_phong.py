@@ -1,0 +1,171 @@
+"""sdf_phong: the seed's look. Sphere-traced primary hits (SDF and native shapes alike), an
+ambient term, every light's BSDF-weighted radiance times a hard or soft shadow, and fog.
+
+=================== ======= ==================================================================
+``ambient``         rgb     ambient light, scaled by the surface's diffuse albedo (0.05)
+``shadows``         string  "none", "hard" or "soft" ("soft")
+``shadow_k``        float   penumbra sharpness k, > 0: larger is harder (8)
+``shadow_max_steps`` integer step cap of the shadow march, >= 1 (96)
+``fog_density``     float   fog factor exp(-density t^exponent), >= 0; 0 is off (0)
+``fog_exponent``    float   exponent of t in the fog factor, > 0 (3)
+``fog_color``       rgb     colour fog fades to (default: the background along the ray;
+                            black reproduces the seed)
+``max_steps``       integer sphere-tracing step cap per ray and shape (256)
+``epsilon``         float   relative hit tolerance (1e-4)
+``relaxation``      float   over-relaxation factor in [1, 2) (1)
+``newton_steps``    integer Newton polishing iterations after a hit (2)
+``aovs``            string  comma-separated extra channels: "depth", "normal", "steps" ("")
+=================== ======= ==================================================================
+
+Lights are Mitsuba's own emitters read through ``sample_direction`` (``directional``, ``point``,
+``spot``, ...); environment emitters are the background instead. Native occluders cast hard
+shadows. The shadow ray leaves the surface offset along the normal by ten hit tolerances,
+which keeps the receiver from shadowing itself. The seed's exp(-0.00005 t^3) fog is
+``fog_density`` = 5e-5 with ``fog_color`` black.
+
+.. code-block:: xml
+
+    <integrator type="sdf_phong">
+        <string name="shadows" value="soft"/>
+        <float name="shadow_k" value="12"/>
+        <float name="fog_density" value="5e-5"/>
+        <string name="aovs" value="depth,steps"/>
+    </integrator>
+"""
+
+import drjit as dr
+import mitsuba as mi
+
+from mitsdf.plugins.sky_emitter import read_rgb
+from mitsdf.props import ParameterError, fail, read_float, read_string, reject_unknown
+from mitsdf.query import intersect_with_stats, sdf_shapes
+from mitsdf.tracer import TracerSettings, hit_tolerance
+
+PLUGIN = "sdf_phong"
+SHADOWS = ("none", "hard", "soft")
+AOVS = {"depth": ["depth.T"], "normal": ["normal.X", "normal.Y", "normal.Z"],
+        "steps": ["steps.N"]}
+SHADOW_OFFSET = 10.0  # in hit tolerances
+
+
+def read_int(props, name, default, minimum):
+    value = props.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, int):
+        fail(PLUGIN, name, f"must be an integer (got {value!r})")
+    if value < minimum:
+        fail(PLUGIN, name, f"must be >= {minimum} (got {value})")
+    return value
+
+
+class SDFPhong(mi.SamplingIntegrator):
+    def __init__(self, props):
+        super().__init__(props)
+        self.ambient = read_rgb(props, PLUGIN, "ambient", 0.05)
+        self.shadows = read_string(props, PLUGIN, "shadows", "soft")
+        if self.shadows not in SHADOWS:
+            fail(PLUGIN, "shadows", f"must be one of {', '.join(SHADOWS)} (got {self.shadows!r})")
+        self.shadow_k = read_float(props, PLUGIN, "shadow_k", 8.0, positive=True)
+        self.shadow_max_steps = read_int(props, "shadow_max_steps", 96, 1)
+        self.fog_density = read_float(props, PLUGIN, "fog_density", 0.0)
+        if self.fog_density < 0:
+            fail(PLUGIN, "fog_density", f"must be >= 0 (got {self.fog_density})")
+        self.fog_exponent = read_float(props, PLUGIN, "fog_exponent", 3.0, positive=True)
+        self.fog_color = read_rgb(props, PLUGIN, "fog_color", 0.0) if "fog_color" in props else None
+        defaults = TracerSettings()
+        try:
+            self.settings = TracerSettings(
+                max_steps=read_int(props, "max_steps", defaults.max_steps, 1),
+                epsilon=read_float(props, PLUGIN, "epsilon", defaults.epsilon),
+                relaxation=read_float(props, PLUGIN, "relaxation", defaults.relaxation),
+                newton_steps=read_int(props, "newton_steps", defaults.newton_steps, 0))
+        except ValueError as e:
+            raise ParameterError(f"{PLUGIN}: {e}".replace("mitsdf tracer: setting", "parameter")) from None
+        aovs = [a.strip() for a in read_string(props, PLUGIN, "aovs", "").split(",") if a.strip()]
+        for a in aovs:
+            if a not in AOVS:
+                fail(PLUGIN, "aovs", f"has unknown channel {a!r}; known: {', '.join(AOVS)}")
+        self.aovs = aovs
+        reject_unknown(props, PLUGIN, ["ambient", "shadows", "shadow_k", "shadow_max_steps",
+                                       "fog_density", "fog_exponent", "fog_color", "max_steps",
+                                       "epsilon", "relaxation", "newton_steps", "aovs",
+                                       "max_depth", "rr_depth", "hide_emitters"])
+        self._density = dr.opaque(mi.Float, self.fog_density)
+
+    def aov_names(self):
+        return [name for a in self.aovs for name in AOVS[a]]
+
+    # ---- the pieces ------------------------------------------------------------------------
+    def background(self, scene, ray):
+        env = scene.environment()
+        if env is None:
+            return mi.Color3f(0.0)
+        si = dr.zeros(mi.SurfaceInteraction3f)
+        si.wi = -ray.d
+        si.time = ray.time
+        si.wavelengths = ray.wavelengths
+        return mi.Color3f(env.eval(si))
+
+    def shadow(self, scene, si, ds, active):
+        """Fraction of the light that reaches ``si`` along ``ds`` (1: unshadowed)."""
+        if self.shadows == "none":
+            return mi.Float(1.0)
+        n = dr.select(dr.dot(si.n, ds.d) >= 0, si.n, -si.n)
+        offset = SHADOW_OFFSET * hit_tolerance(si.t, dr.norm(si.p), self.settings)
+        ray = mi.Ray3f(dr.fma(n, offset, si.p), ds.d, si.time, si.wavelengths)
+        ray.maxt = dr.select(dr.isfinite(ds.dist), ds.dist * (1.0 - 1e-4) - offset, dr.inf)
+        factor = dr.select(scene.ray_test(ray, active), 0.0, 1.0)   # native occluders: hard
+        for shape in sdf_shapes(scene):
+            live = active & (factor > 0)
+            if self.shadows == "hard":
+                res = shape.trace(ray, self.settings, ray.maxt, live)
+                factor = dr.select(res.hit, 0.0, factor)
+            else:
+                f, _ = shape.soft_shadow(ray, ray.maxt, self.shadow_k, self.shadow_max_steps,
+                                         self.settings, live)
+                factor = dr.minimum(factor, f)
+        return factor
+
+    # ---- SamplingIntegrator ----------------------------------------------------------------
+    def sample(self, scene, sampler, ray, medium=None, active=True):
+        ray = mi.Ray3f(ray)
+        si, steps = intersect_with_stats(scene, ray, active, self.settings)
+        hit = si.is_valid()
+        bsdf = si.bsdf(ray)
+        ctx = mi.BSDFContext()
+        L = self.ambient * bsdf.eval_diffuse_reflectance(si, hit)
+        for emitter in scene.emitters():
+            if emitter.is_environment():
+                continue
+            ds, radiance = emitter.sample_direction(si, sampler.next_2d(hit), hit)
+            lit = hit & (ds.pdf > 0)
+            f = bsdf.eval(ctx, si, si.to_local(ds.d), lit)
+            L += dr.select(lit, f * radiance * self.shadow(scene, si, ds, lit), 0.0)
+        background = self.background(scene, ray)
+        L = dr.select(hit, L, background)
+        if self.fog_density > 0:
+            fog = dr.exp(-self._density * dr.power(dr.select(hit, si.t, dr.inf), self.fog_exponent))
+            far = self.fog_color if self.fog_color is not None else background
+            L = L * fog + far * (1.0 - fog)
+        aovs = []
+        for a in self.aovs:
+            if a == "depth":
+                aovs.append(dr.select(hit, si.t, 0.0))
+            elif a == "normal":
+                aovs += [dr.select(hit, c, 0.0) for c in (si.n.x, si.n.y, si.n.z)]
+            else:
+                aovs.append(mi.Float(steps))
+        return mi.Spectrum(L), mi.Bool(True), aovs
+
+    def traverse(self, cb):
+        cb.put("ambient", self.ambient, mi.ParamFlags.NonDifferentiable)
+        cb.put("fog_density", self._density, mi.ParamFlags.NonDifferentiable)
+
+    def parameters_changed(self, keys=[]):
+        dr.make_opaque(self.ambient, self._density)
+
+    def to_string(self):
+        return (f"SDFPhong[shadows={self.shadows}, shadow_k={self.shadow_k}, "
+                f"fog_density={self.fog_density}, settings={self.settings}]")
+
+
+mi.register_integrator(PLUGIN, SDFPhong)

@@ -1,0 +1,108 @@
+"""ProceduralSky: the base of the procedural background emitters (not a plugin itself).
+
+An infinite (environment) emitter: ``scene.environment()`` returns it, missed rays see it, and
+it implements the sampling interface (uniform directions, pdf 1 / 4 pi) so that Mitsuba's own
+``path`` integrator can light a scene with it. Its picture follows ``ray.time``, set by the
+sensor's shutter (``shutter_open`` / ``shutter_close``).
+
+Parameters common to the skies:
+
+=============== ========= ===================================================
+``to_world``    transform orientation of the sky (identity: picture at +z, y up)
+``scale``       float     size of the picture, > 0 (1)
+``speed``       float     animation speed: the picture at time t is that of speed * t (1)
+``base_color``  rgb       night-sky colour behind the picture (0.02 0.03 0.08)
+=============== ========= ===================================================
+"""
+
+import drjit as dr
+import mitsuba as mi
+
+from mitsdf.props import check_finite, fail, read_float, read_transform, reject_unknown
+
+# Infinite emitters have no scene bounds here (Python emitters get no set_scene call): the
+# sampled position sits this far along the direction, far outside any scene of ours.
+FAR = 1e5
+
+
+def read_rgb(props, plugin, name, default):
+    value = props.get(name, default)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value] * 3
+    try:
+        rgb = [float(value[i]) for i in range(3)]
+    except Exception:
+        fail(plugin, name, "must be an rgb colour")
+    check_finite(plugin, name, rgb)
+    if min(rgb) < 0:
+        fail(plugin, name, f"must be non-negative (got {rgb})")
+    return mi.Color3f(rgb)
+
+
+class ProceduralSky(mi.Emitter):
+    PLUGIN = ""
+    COLORS = {}        # name -> default rgb
+    FLOATS = {}        # name -> (default, must be positive)
+
+    def __init__(self, props):
+        super().__init__(props)
+        plugin = self.PLUGIN
+        self.m_flags = mi.EmitterFlags.Infinite | mi.EmitterFlags.SpatiallyVarying
+        self.to_world = read_transform(props, plugin)
+        floats = dict(scale=(1.0, True), speed=(1.0, False), **self.FLOATS)
+        self.floats = {k: dr.opaque(mi.Float, read_float(props, plugin, k, v, positive=p))
+                       for k, (v, p) in floats.items()}
+        colors = dict(base_color=[0.02, 0.03, 0.08], **self.COLORS)
+        self.colors = {k: read_rgb(props, plugin, k, v) for k, v in colors.items()}
+        dr.make_opaque(*self.colors.values())
+        reject_unknown(props, plugin, ["to_world"] + list(floats) + list(colors))
+
+    def radiance(self, d_local, time):
+        raise NotImplementedError
+
+    def _eval_world(self, d, time):
+        local = dr.normalize(self.to_world.inverse() @ d)
+        return self.radiance(local, time)
+
+    def eval(self, si, active=True):
+        return dr.select(active, self._eval_world(-si.wi, si.time), 0.0)
+
+    def sample_direction(self, it, sample, active=True):
+        d = mi.warp.square_to_uniform_sphere(sample)
+        ds = dr.zeros(mi.DirectionSample3f)
+        ds.p = dr.fma(d, FAR, it.p)
+        ds.n = -d
+        ds.d = d
+        ds.dist = mi.Float(FAR)
+        ds.pdf = mi.Float(dr.inv_four_pi)
+        ds.time = it.time
+        ds.delta = mi.Bool(False)
+        ds.emitter = mi.EmitterPtr(self)
+        weight = self._eval_world(d, it.time) * (4.0 * dr.pi)
+        return ds, dr.select(active, weight, 0.0)
+
+    def pdf_direction(self, it, ds, active=True):
+        return dr.select(active, mi.Float(dr.inv_four_pi), 0.0)
+
+    def eval_direction(self, it, ds, active=True):
+        return dr.select(active, self._eval_world(ds.d, it.time), 0.0)
+
+    def sample_wavelengths(self, si, sample, active=True):
+        return mi.Color0f(), mi.Color3f(1.0)
+
+    def traverse(self, cb):
+        for k, v in {**self.floats, **self.colors}.items():
+            cb.put(k, v, mi.ParamFlags.NonDifferentiable)
+        cb.put("to_world", self.to_world, mi.ParamFlags.NonDifferentiable)
+
+    def parameters_changed(self, keys=[]):
+        for k, v in self.floats.items():
+            value = float(v[0])
+            check_finite(self.PLUGIN, k, [value])
+            if k == "scale" and not value > 0:
+                fail(self.PLUGIN, k, f"must be > 0 (got {value})")
+        dr.make_opaque(*self.floats.values(), *self.colors.values(), self.to_world)
+
+    def to_string(self):
+        vals = ", ".join(f"{k}={float(v[0])}" for k, v in self.floats.items())
+        return f"{type(self).__name__}[{vals}]"
