@@ -57,7 +57,8 @@ def ghost_sky(d, time, scale, speed, ghost, eyes, clouds, base):
     tt = time * speed
     x, y = uv.x, uv.y - 0.05 * dr.sin(1.3 * tt)        # the ghost floats up and down
     head = dr.norm(mi.Point2f(x, y - 0.1)) < 0.3
-    zigzag = 0.06 * dr.abs(dr.fmod(dr.abs(x) * 8.0 + tt, 2.0) - 1.0)  # triangles along the hem
+    saw = dr.abs(x) * 8.0 + tt
+    zigzag = 0.06 * dr.abs(saw - 2.0 * dr.floor(0.5 * saw) - 1.0)    # triangles along the hem
     body = (dr.abs(x) < 0.3) & (y < 0.1) & (y > -0.35 + zigzag)
     eye_r = 0.045 + 0.02 * dr.sin(2.0 * tt)
     eye = ((dr.norm(mi.Point2f(dr.abs(x) - 0.11, y - 0.16)) < eye_r))

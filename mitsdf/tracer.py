@@ -34,6 +34,8 @@ not a hit: its normal would face along the ray, the seed's black spots. The marc
 from just beyond it, which also finds a crossing behind a near-miss of a thin feature.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, fields
 
 import drjit as dr

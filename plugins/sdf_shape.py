@@ -100,6 +100,9 @@ class SDFShape(mi.Mesh):
         self.domain = DomainMap(alpha, beta, axes, remap)
 
         super().__init__(plugin, 8, 1, props)
+        # The XML loader merges meshes that share a BSDF into one plain mesh, which would
+        # drop the carrier; a mesh attribute exempts it from merging.
+        self.add_attribute("face_mitsdf_carrier", 1, [1.0])
         reject_unknown(props, plugin, [p.name for p in self.PARAMS] + list(COMMON))
         self._carrier_view = False
         self._update()

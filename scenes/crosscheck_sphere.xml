@@ -1,7 +1,8 @@
 <?xml version="1.0"?>
 <!-- Cross-check: an sdf_sphere beside Mitsuba's analytic sphere of the same size, lit alike. -->
 <scene version="3.0.0">
-    <default name="res" value="256"/>
+    <default name="width" value="256"/>
+    <default name="height" value="256"/>
     <default name="spp" value="1"/>
     <integrator type="sdf_phong">
         <string name="shadows" value="hard"/>
@@ -13,8 +14,8 @@
         </transform>
         <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
         <film type="hdrfilm">
-            <integer name="width" value="$res"/>
-            <integer name="height" value="$res"/>
+            <integer name="width" value="$width"/>
+            <integer name="height" value="$height"/>
             <rfilter type="box"/>
         </film>
     </sensor>
