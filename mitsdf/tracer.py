@@ -29,8 +29,8 @@ the ray, with the exact derivative from forward-mode AD; this removes the O(epsi
 stopping early. An iteration is kept only if it reduces |distance| and the ray still enters
 the surface there.
 
-A graze (the ray came within tolerance but does not enter the surface where it stopped) is
-not a hit: its normal would face along the ray, the seed's black spots. The march goes on once
+A graze (the ray came within tolerance but does not cross the surface: it does not enter it
+where it stopped, or Newton finds no root there) is not a hit: its normal would face along the ray, the seed's black spots. The march goes on once
 from just beyond it, which also finds a crossing behind a near-miss of a thin feature.
 """
 
@@ -45,6 +45,9 @@ import mitsuba as mi
 FLOAT_GUARD = 4.0 * 2.0 ** -23
 # Largest Newton correction accepted after a hit, relative to t.
 NEWTON_REACH = 0.05
+# A polished hit must have |distance| below this fraction of epsilon * t, plus the float
+# resolution (else it is a graze).
+NEWTON_CONVERGED = 0.01
 # A graze is left by restarting this many hit tolerances beyond it.
 GRAZE_SKIP = 4.0
 
@@ -102,14 +105,17 @@ def sphere_trace(distance, o, d, tmin, tmax, step_scale, settings, active=True):
     t0 = dr.select(active, dr.maximum(tmin, 0.0), 0.0)
     t, sign, hit, steps = _march(distance, o, d, t0, mi.Float(1.0), mi.UInt32(0), tmax,
                                  step_scale, origin_scale, settings, active)
-    t, entering = _polish(distance, o, d, t, sign, hit, settings)
-    graze = hit & ~entering           # see the module docstring
+    def tol(t):  # what a polished crossing's |distance| must be below, in t
+        return (NEWTON_CONVERGED * settings.epsilon * t
+                + FLOAT_GUARD * (origin_scale + t))
+    t, crossing = _polish(distance, o, d, t, sign, hit, step_scale, tol, settings)
+    graze = hit & ~crossing           # see the module docstring
     restart = t + GRAZE_SKIP * hit_tolerance(t, origin_scale, settings)
     t2, _, hit2, steps = _march(distance, o, d, restart, sign, steps, tmax, step_scale,
                                 origin_scale, settings, graze)
-    t2, entering2 = _polish(distance, o, d, t2, sign, hit2, settings)
+    t2, crossing2 = _polish(distance, o, d, t2, sign, hit2, step_scale, tol, settings)
     t = dr.select(graze, t2, t)
-    hit = dr.select(graze, hit2 & entering2, hit)
+    hit = dr.select(graze, hit2 & crossing2, hit)
     exhausted = ~hit & (steps >= settings.max_steps) & (t <= tmax)
     hit &= t <= tmax
     return TraceResult(dr.select(hit, t, dr.inf), hit, steps, exhausted)
@@ -158,12 +164,13 @@ def _march(distance, o, d, t, sign, steps, tmax, step_scale, origin_scale, setti
     return t, sign, hit, steps
 
 
-def _polish(distance, o, d, t, sign, hit, settings):
-    """Newton iterations on the hits; also whether each ray enters the surface at the final
-    point (sign * dF/dt < 0).
+def _polish(distance, o, d, t, sign, hit, step_scale, tol, settings):
+    """Newton iterations on the hits; also whether each is a crossing: the ray enters the
+    surface there (sign * dF/dt < 0) and, when polished, Newton converged onto a root.
 
     An iteration is kept only if it brings |F| down and the ray still enters there: near a
-    graze the linearisation's root lies past the closest approach, where there is no surface.
+    graze the linearisation's root lies past the closest approach, where there is no surface,
+    and |F| stays at the closest distance instead of falling to ~0.
     """
     f, dfdt = _distance_and_slope(distance, o, d, t)
     for _ in range(settings.newton_steps):
@@ -175,7 +182,10 @@ def _polish(distance, o, d, t, sign, hit, settings):
         t = dr.select(better, t_new, t)
         f = dr.select(better, f_new, f)
         dfdt = dr.select(better, dfdt_new, dfdt)
-    return t, sign * dfdt < 0
+    crossing = sign * dfdt < 0
+    if settings.newton_steps > 0:
+        crossing &= dr.abs(f) * step_scale <= tol(t)
+    return t, crossing
 
 
 def _distance_and_slope(distance, o, d, t):

@@ -46,7 +46,7 @@ class SDFPlane(SDFShape):
 
     def exact_intersection(self, o, d):
         n = self.params["normal"]
-        return (self.params["offset"] - dr.dot(n, o - self.center)) / dr.dot(n, d)
+        return (self.params["offset"] - dr.dot(n, o)) / dr.dot(n, d)
 
 
 mi.register_shape("sdf_plane", SDFPlane)

@@ -136,6 +136,7 @@ class SDFShape(mi.Mesh):
         self._set_bounds(matrix)
 
     def _set_bounds(self, matrix):
+        """Clipping bounds in the centred local frame; the carrier's box in world space."""
         kind, *data = self.local_bounds()
         c = _scalars(self.center)
         if kind == "box":
@@ -143,23 +144,20 @@ class SDFShape(mi.Mesh):
             # Pad so that a ray enters the bounds clearly outside a surface that touches them.
             pad = BOUNDS_PAD * max(max(abs(v) for v in lo), max(abs(v) for v in hi))
             lo, hi = [v - pad for v in lo], [v + pad for v in hi]
-            lo = [a + b for a, b in zip(lo, c)]
-            hi = [a + b for a, b in zip(hi, c)]
             self.bound = ("box", dr.opaque(mi.Point3f, lo), dr.opaque(mi.Point3f, hi))
             # Soft shadows see the shape from afar: outside a margin m its penumbra term
             # k h / t >= k m / t is 1 for t <= k m, so this box is exact out to that distance.
             m = 0.5 * math.sqrt(sum((b - a) ** 2 for a, b in zip(lo, hi)))
             self.shadow_bound = ("box", dr.opaque(mi.Point3f, [v - m for v in lo]),
                                  dr.opaque(mi.Point3f, [v + m for v in hi]))
-            corners = [[(hi if (k >> i) & 1 else lo)[i] for i in range(3)] for k in range(8)]
+            corners = [[(hi if (k >> i) & 1 else lo)[i] + c[i] for i in range(3)] for k in range(8)]
         else:
             n, h = data
             n, lo, hi = self.domain.preimage_slab(n, h, 0.0)
             pad = BOUNDS_PAD * (abs(lo) + abs(hi)) + 1e-6
             lo, hi = lo - pad, hi + pad
-            shift = sum(a * b for a, b in zip(n, c))
-            self.bound = ("slab", dr.opaque(mi.Vector3f, n), dr.opaque(mi.Float, lo + shift),
-                          dr.opaque(mi.Float, hi + shift))
+            self.bound = ("slab", dr.opaque(mi.Vector3f, n), dr.opaque(mi.Float, lo),
+                          dr.opaque(mi.Float, hi))
             self.shadow_bound = self.bound   # a plane casts no penumbra on rays that miss it
             # An infinite plane has no finite box: the carrier marks its point nearest the centre.
             mid = 0.5 * (lo + hi)
@@ -216,11 +214,12 @@ class SDFShape(mi.Mesh):
 
     # ---- the shape interface used by mitsdf.ray_intersect ---------------------------------
     def local_distance(self, q):
-        """Distance bound at the local point q (before the center is subtracted)."""
-        return self.distance(self.domain.apply(q - self.center))
+        """Distance bound at q, the local point relative to ``center``."""
+        return self.distance(self.domain.apply(q))
 
     def local_ray(self, ray):
-        return self.to_local @ ray.o, self.to_local @ ray.d
+        """The ray in the centred local frame, where tracing keeps the most float precision."""
+        return self.to_local @ ray.o - self.center, self.to_local @ ray.d
 
     def trace(self, ray, settings, tmax, active=True):
         """Nearest hit of ``ray`` in (0, tmax]; ``TraceResult`` with t in world units."""
