@@ -1,0 +1,35 @@
+"""Every scene in scenes/ loads and renders small with finite values."""
+
+import glob
+import os
+
+import numpy as np
+import pytest
+
+import mitsuba as mi
+
+import mitsdf
+
+SCENES = sorted(glob.glob(os.path.join(os.path.dirname(__file__), "..", "scenes", "*.xml")))
+
+
+def test00_the_gallery_is_complete():
+    assert len(SCENES) >= 20
+
+
+@pytest.mark.parametrize("path", SCENES, ids=[os.path.basename(p) for p in SCENES])
+def test01_scene_renders_small_and_finite(path):
+    scene = mi.load_file(path, width="48", height="27", spp="1")
+    img = np.array(mi.render(scene, spp=1))
+    assert img.shape[:2] == (27, 48)
+    assert np.isfinite(img).all()
+    assert img.max() > 0.01                       # not a black frame
+    assert len(mitsdf.sdf_shapes(scene)) >= 1
+
+
+def test02_shapes_sharing_a_bsdf_all_survive_loading():
+    """Mitsuba's loader merges meshes with the same BSDF; the carriers must not be merged."""
+    spheres = "".join(f'<shape type="sdf_sphere"><point name="center" value="{i}, 0, 0"/>'
+                      f'<bsdf type="diffuse"/></shape>' for i in range(4))
+    scene = mi.load_string(f'<scene version="3.0.0">{spheres}</scene>')
+    assert len(mitsdf.sdf_shapes(scene)) == 4
