@@ -49,7 +49,7 @@ def intersect_with_stats(scene, ray, active=True, settings=None, **tracer_settin
     ptr = mi.ShapePtr(None)
     for k, shape in enumerate(shapes):
         mine = winner == k
-        n = dr.select(mine, shape.normal(ray, t_best), n)
+        n = dr.select(mine, shape.normal(ray, t_best, settings), n)
         ptr = dr.select(mine, mi.ShapePtr(shape), ptr)
 
     frame = mi.Frame3f(n)

@@ -59,6 +59,10 @@ class TracerSettings:
     relaxation: float = 1.0         # over-relaxation factor w in [1, 2)
     relaxation_fallback: bool = True
     newton_steps: int = 2           # polishing iterations after a hit (0: off)
+    epsilon_mode: str = "relative"  # "relative": tolerance epsilon * t; "absolute": epsilon
+    lipschitz_scale: float = 1.0    # multiplies the Lipschitz bound; < 1 steps further (unsafe)
+    normals: str = "ad"             # "ad": exact gradient by AD; "fd": central differences
+    fd_step: float = 1e-4           # finite-difference step (local units) for normals="fd"
 
     def __post_init__(self):
         def bad(name, why):
@@ -71,6 +75,14 @@ class TracerSettings:
             bad("relaxation", f"must be in [1, 2) (got {self.relaxation!r})")
         if not isinstance(self.newton_steps, int) or self.newton_steps < 0:
             bad("newton_steps", f"must be an integer >= 0 (got {self.newton_steps!r})")
+        if self.epsilon_mode not in ("relative", "absolute"):
+            bad("epsilon_mode", f"must be 'relative' or 'absolute' (got {self.epsilon_mode!r})")
+        if not self.lipschitz_scale > 0:
+            bad("lipschitz_scale", f"must be > 0 (got {self.lipschitz_scale!r})")
+        if self.normals not in ("ad", "fd"):
+            bad("normals", f"must be 'ad' or 'fd' (got {self.normals!r})")
+        if not self.fd_step > 0:
+            bad("fd_step", f"must be > 0 (got {self.fd_step!r})")
 
     @classmethod
     def make(cls, settings=None, **overrides):
@@ -94,8 +106,10 @@ class TraceResult:
 
 
 def hit_tolerance(t, origin_scale, settings):
-    """Tolerance in t at parameter t: relative epsilon, floored at the float resolution."""
-    return dr.maximum(settings.epsilon * t, FLOAT_GUARD * (origin_scale + t))
+    """Tolerance in t at parameter t (epsilon * t, or epsilon when absolute), floored at the
+    float resolution."""
+    eps = settings.epsilon * t if settings.epsilon_mode == "relative" else settings.epsilon
+    return dr.maximum(eps, FLOAT_GUARD * (origin_scale + t))
 
 
 def sphere_trace(distance, o, d, tmin, tmax, step_scale, settings, active=True):
@@ -106,8 +120,8 @@ def sphere_trace(distance, o, d, tmin, tmax, step_scale, settings, active=True):
     t, sign, hit, steps = _march(distance, o, d, t0, mi.Float(1.0), mi.UInt32(0), tmax,
                                  step_scale, origin_scale, settings, active)
     def tol(t):  # what a polished crossing's |distance| must be below, in t
-        return (NEWTON_CONVERGED * settings.epsilon * t
-                + FLOAT_GUARD * (origin_scale + t))
+        eps = settings.epsilon * (t if settings.epsilon_mode == "relative" else 1.0)
+        return NEWTON_CONVERGED * eps + FLOAT_GUARD * (origin_scale + t)
     t, crossing = _polish(distance, o, d, t, sign, hit, step_scale, tol, settings)
     graze = hit & ~crossing           # see the module docstring
     restart = t + GRAZE_SKIP * hit_tolerance(t, origin_scale, settings)

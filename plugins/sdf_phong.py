@@ -14,6 +14,8 @@ ambient term, every light's BSDF-weighted radiance times a hard or soft shadow, 
 ``epsilon``         float   relative hit tolerance (1e-4)
 ``relaxation``      float   over-relaxation factor in [1, 2) (1)
 ``newton_steps``    integer Newton polishing iterations after a hit (2)
+``epsilon_mode``, ``lipschitz_scale``, ``normals``, ``fd_step``, ``relaxation_fallback``
+                    the other tracer settings (``mitsdf.TracerSettings``), for studies
 ``aovs``            string  comma-separated extra channels: "depth", "normal", "steps" ("")
 =================== ======= ==================================================================
 
@@ -33,6 +35,8 @@ which keeps the receiver from shadowing itself. The seed's exp(-0.00005 t^3) fog
     </integrator>
 """
 
+from dataclasses import fields
+
 import drjit as dr
 import mitsuba as mi
 
@@ -46,6 +50,31 @@ SHADOWS = ("none", "hard", "soft")
 AOVS = {"depth": ["depth.T"], "normal": ["normal.X", "normal.Y", "normal.Z"],
         "steps": ["steps.N"]}
 SHADOW_OFFSET = 10.0  # in hit tolerances
+
+
+def read_tracer_settings(props):
+    """Every field of TracerSettings is also an integrator property of the same name."""
+    values = {}
+    for f in fields(TracerSettings):
+        if f.name not in props:
+            continue
+        value = props.get(f.name)
+        if isinstance(f.default, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(f.default, int):
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        elif isinstance(f.default, float):
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            value = float(value) if ok else value
+        else:
+            ok = isinstance(value, str)
+        if not ok:
+            fail(PLUGIN, f.name, f"must be of type {type(f.default).__name__} (got {value!r})")
+        values[f.name] = value
+    try:
+        return TracerSettings(**values)
+    except ValueError as e:
+        raise ParameterError(f"{PLUGIN}: {e}".replace("mitsdf tracer: setting", "parameter")) from None
 
 
 def read_int(props, name, default, minimum):
@@ -71,24 +100,15 @@ class SDFPhong(mi.SamplingIntegrator):
             fail(PLUGIN, "fog_density", f"must be >= 0 (got {self.fog_density})")
         self.fog_exponent = read_float(props, PLUGIN, "fog_exponent", 3.0, positive=True)
         self.fog_color = read_rgb(props, PLUGIN, "fog_color", 0.0) if "fog_color" in props else None
-        defaults = TracerSettings()
-        try:
-            self.settings = TracerSettings(
-                max_steps=read_int(props, "max_steps", defaults.max_steps, 1),
-                epsilon=read_float(props, PLUGIN, "epsilon", defaults.epsilon),
-                relaxation=read_float(props, PLUGIN, "relaxation", defaults.relaxation),
-                newton_steps=read_int(props, "newton_steps", defaults.newton_steps, 0))
-        except ValueError as e:
-            raise ParameterError(f"{PLUGIN}: {e}".replace("mitsdf tracer: setting", "parameter")) from None
+        self.settings = read_tracer_settings(props)
         aovs = [a.strip() for a in read_string(props, PLUGIN, "aovs", "").split(",") if a.strip()]
         for a in aovs:
             if a not in AOVS:
                 fail(PLUGIN, "aovs", f"has unknown channel {a!r}; known: {', '.join(AOVS)}")
         self.aovs = aovs
         reject_unknown(props, PLUGIN, ["ambient", "shadows", "shadow_k", "shadow_max_steps",
-                                       "fog_density", "fog_exponent", "fog_color", "max_steps",
-                                       "epsilon", "relaxation", "newton_steps", "aovs",
-                                       "max_depth", "rr_depth", "hide_emitters"])
+                                       "fog_density", "fog_exponent", "fog_color", "aovs"]
+                       + [f.name for f in fields(TracerSettings)])
         self._density = dr.opaque(mi.Float, self.fog_density)
 
     def aov_names(self):

@@ -231,7 +231,7 @@ class SDFShape(mi.Mesh):
             zero = mi.UInt32(0)
             return TraceResult(dr.select(hit, t, dr.inf), hit, zero, mi.Bool(False))
         t0, t1 = _clip(self.bound, o, d)
-        step_scale = self._inv_lipschitz / dr.norm(d)
+        step_scale = self._inv_lipschitz / (dr.norm(d) * settings.lipschitz_scale)
         return sphere_trace(self.local_distance, o, d, t0, dr.minimum(t1, tmax), step_scale,
                             settings, active)
 
@@ -239,7 +239,7 @@ class SDFShape(mi.Mesh):
         """Penumbra factor in [0, 1] (0: blocked) of this shape along a shadow ray."""
         o, d = self.local_ray(ray)
         t0, t1 = _clip(self.shadow_bound, o, d)
-        step_scale = self._inv_lipschitz / dr.norm(d)
+        step_scale = self._inv_lipschitz / (dr.norm(d) * settings.lipschitz_scale)
         return soft_shadow(self.local_distance, o, d, t0, dr.minimum(t1, tmax), step_scale, k,
                            max_steps, settings, active)
 
@@ -247,15 +247,22 @@ class SDFShape(mi.Mesh):
         """A closed form, where the undistorted primitive has one worth using (else None)."""
         return None
 
-    def normal(self, ray, t):
-        """Unit world normal at o + t d, pointing out of the solid, from the AD gradient."""
+    def normal(self, ray, t, settings=None):
+        """Unit world normal at o + t d, pointing out of the solid: the exact gradient by AD,
+        or central differences when ``settings.normals == "fd"`` (measured in the benchmark)."""
         o, d = self.local_ray(ray)
-        with dr.resume_grad():
-            q = dr.detach(dr.fma(d, t, o))
-            dr.enable_grad(q)
-            f = self.local_distance(q)
-            dr.backward_from(f)
-            g = dr.detach(dr.grad(q))
+        q = dr.detach(dr.fma(d, t, o))
+        if settings is not None and settings.normals == "fd":
+            h = settings.fd_step
+            g = mi.Vector3f([self.local_distance(q + h * e) - self.local_distance(q - h * e)
+                             for e in (mi.Vector3f(1, 0, 0), mi.Vector3f(0, 1, 0),
+                                       mi.Vector3f(0, 0, 1))])
+        else:
+            with dr.resume_grad():
+                dr.enable_grad(q)
+                f = self.local_distance(q)
+                dr.backward_from(f)
+                g = dr.detach(dr.grad(q))
         return dr.normalize(mi.Vector3f(self.to_world @ mi.Normal3f(g)))
 
     def to_string(self):

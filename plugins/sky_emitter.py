@@ -12,6 +12,8 @@ Parameters common to the skies:
 ``scale``       float     size of the picture, > 0 (1)
 ``speed``       float     animation speed: the picture at time t is that of speed * t (1)
 ``base_color``  rgb       night-sky colour behind the picture (0.02 0.03 0.08)
+``time_offset`` float     added to ray.time; editing it through ``mi.traverse`` animates the
+                          sky without recompiling (0)
 =============== ========= ===================================================
 """
 
@@ -49,7 +51,8 @@ class ProceduralSky(mi.Emitter):
         plugin = self.PLUGIN
         self.m_flags = mi.EmitterFlags.Infinite | mi.EmitterFlags.SpatiallyVarying
         self.to_world = read_transform(props, plugin)
-        floats = dict(scale=(1.0, True), speed=(1.0, False), **self.FLOATS)
+        floats = dict(scale=(1.0, True), speed=(1.0, False), time_offset=(0.0, False),
+                      **self.FLOATS)
         self.floats = {k: dr.opaque(mi.Float, read_float(props, plugin, k, v, positive=p))
                        for k, (v, p) in floats.items()}
         colors = dict(base_color=[0.02, 0.03, 0.08], **self.COLORS)
@@ -62,7 +65,7 @@ class ProceduralSky(mi.Emitter):
 
     def _eval_world(self, d, time):
         local = dr.normalize(self.to_world.inverse() @ d)
-        return self.radiance(local, time)
+        return self.radiance(local, time + self.floats["time_offset"])
 
     def eval(self, si, active=True):
         return dr.select(active, self._eval_world(-si.wi, si.time), 0.0)
