@@ -143,6 +143,8 @@ def main(argv=None):
         if args.command == "render":
             return render_command(args)
         if args.command == "bench":
+            import mitsuba as mi
+            mi.set_variant("llvm_ad_rgb")
             from mitsdf.bench import bench_command
             return bench_command(args)
         return doctor_command(args)

@@ -22,8 +22,10 @@ AXES = "xyz"
 
 
 class DomainMap:
-    """The traversable values are Dr.Jit opaque scalars edited in place by ``mi.traverse``;
-    ``refresh`` re-derives everything else from them after an edit."""
+    """The traversable values (``_alpha``, ``_beta``, ``_remap_values``) are edited in place
+    by ``mi.traverse``; ``refresh`` re-derives the kernel's own copies from them, always in the
+    same order, so that an edit changes values, never the kernel (Dr.Jit orders a kernel's
+    inputs by their creation)."""
 
     def __init__(self, alpha=0.0, beta=0.0, axes="xyz", remap=None):
         # Opaque: editing a value through mi.traverse must not recompile the kernel.
@@ -32,7 +34,6 @@ class DomainMap:
         self._remap_values = None if remap is None else [dr.opaque(mi.Float, v) for v in remap]
         self.axes = axes
         self.index = [AXES.index(a) for a in axes]
-        self.refresh()
 
     def values(self):
         """(alpha, beta, remap or None) as Python floats."""
@@ -42,16 +43,16 @@ class DomainMap:
         return float(self._alpha[0]), float(self._beta[0]), remap
 
     def refresh(self):
-        dr.make_opaque(self._alpha, self._beta)
         self.alpha, self.beta, self.remap = self.values()
         self.distorted = self.beta != 0.0
+        self._k_alpha = dr.opaque(mi.Float, self.alpha)
+        self._k_beta = dr.opaque(mi.Float, self.beta)
         if self.remap is not None:
             gamma, delta, epsilon = self.remap
             self.scale = (epsilon - delta) / (2.0 * gamma)   # k
             self.shift = self.scale * gamma + delta          # c
             self._scale = dr.opaque(mi.Float, self.scale)
             self._shift = dr.opaque(mi.Float, self.shift)
-            dr.make_opaque(*self._remap_values)
 
     @property
     def identity(self):
@@ -71,8 +72,8 @@ class DomainMap:
             return q
         c = [q.x, q.y, q.z]
         if self.distorted:
-            a = self._alpha
-            s = self._beta * dr.sin(a * q.x) * dr.cos(a * q.y) * dr.sin(a * q.z)
+            a = self._k_alpha
+            s = self._k_beta * dr.sin(a * q.x) * dr.cos(a * q.y) * dr.sin(a * q.z)
             for i in self.index:
                 c[i] = c[i] + s
         if self.remap is not None:

@@ -27,9 +27,9 @@ class Firework(ProceduralSky):
     FLOATS = {"petals": (6.0, True), "intensity": (1.0, False)}
 
     def radiance(self, d, time):
-        f = self.floats
+        f = self.kf
         return sky.firework(d, time, f["scale"], f["speed"], f["petals"], f["intensity"],
-                            self.colors["base_color"])
+                            self.kc["base_color"])
 
 
 mi.register_emitter("firework", Firework)

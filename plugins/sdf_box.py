@@ -23,7 +23,7 @@ class SDFBox(SDFShape):
     PARAMS = (Param("half_extents", "vector", [1.0, 1.0, 1.0], positive=True),)
 
     def distance(self, q):
-        return primitives.box(q, self.params["half_extents"])
+        return primitives.box(q, self.kp["half_extents"])
 
     def local_bounds(self):
         b = self.values["half_extents"]

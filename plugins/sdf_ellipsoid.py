@@ -26,7 +26,7 @@ class SDFEllipsoid(SDFShape):
     PARAMS = (Param("radii", "vector", [1.0, 1.0, 1.0], positive=True),)
 
     def distance(self, q):
-        return primitives.ellipsoid(q, self.params["radii"])
+        return primitives.ellipsoid(q, self.kp["radii"])
 
     def local_bounds(self):
         r = self.values["radii"]

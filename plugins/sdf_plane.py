@@ -35,9 +35,9 @@ class SDFPlane(SDFShape):
             fail(self.plugin, "normal", "must not be the zero vector")
 
     def distance(self, q):
-        n = self.params["normal"]
+        n = self.kp["normal"]
         inv_norm = dr.rsqrt(dr.squared_norm(n))
-        return primitives.plane(q, n * inv_norm, self.params["offset"] * inv_norm)
+        return primitives.plane(q, n * inv_norm, self.kp["offset"] * inv_norm)
 
     def local_bounds(self):
         n = self.values["normal"]
@@ -45,8 +45,8 @@ class SDFPlane(SDFShape):
         return "slab", [v / norm for v in n], self.values["offset"] / norm
 
     def exact_intersection(self, o, d):
-        n = self.params["normal"]
-        return (self.params["offset"] - dr.dot(n, o)) / dr.dot(n, d)
+        n = self.kp["normal"]
+        return (self.kp["offset"] - dr.dot(n, o)) / dr.dot(n, d)
 
 
 mi.register_shape("sdf_plane", SDFPlane)

@@ -26,6 +26,7 @@ import math
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
 from mitsdf import bounds as bounds_mod
 from mitsdf.domain import DomainMap
@@ -83,6 +84,7 @@ class SDFShape(mi.Mesh):
         self.plugin = plugin
         self.values = {p.name: p.read(props, plugin) for p in self.PARAMS}
         self.validate(self.values)
+        # The traversable values; the kernel reads its own copies, made by _update.
         self.params = {p.name: p.opaque(self.values[p.name]) for p in self.PARAMS}
         self.center = dr.opaque(mi.Point3f, read_vector(props, plugin, "center", [0, 0, 0]))
 
@@ -124,13 +126,21 @@ class SDFShape(mi.Mesh):
 
     # ---- derived state, recomputed on every edit ------------------------------------------
     def _update(self):
+        """Every value a kernel reads, re-made from the traversable ones in one fixed order:
+        Dr.Jit orders a kernel's inputs by creation, so a different order would compile a new
+        kernel for an edit that changed only values."""
         matrix = [[float(self.to_world.matrix[i][j][0]) for j in range(4)] for i in range(4)]
         check_finite(self.plugin, "to_world", [v for row in matrix for v in row])
         det = _det3([row[:3] for row in matrix])
         if not abs(det) > 1e-30:
             fail(self.plugin, "to_world", "must be invertible")
-        self.to_local = mi.Transform4f(self.to_world.inverse())
-        dr.make_opaque(self.to_world, self.to_local, self.center)
+        self.domain.refresh()
+        self.kp = {p.name: p.opaque(self.values[p.name]) for p in self.PARAMS}
+        self.k_center = dr.opaque(mi.Point3f, _scalars(self.center))
+        m = np.array(matrix, dtype=np.float64)
+        self.k_to_world = mi.Transform4f(m.astype(np.float32))
+        self.k_to_local = mi.Transform4f(np.linalg.inv(m).astype(np.float32))
+        dr.make_opaque(self.k_to_world, self.k_to_local)
         self.lipschitz = self.domain.lipschitz()
         self._inv_lipschitz = dr.opaque(mi.Float, 1.0 / self.lipschitz)
         self._set_bounds(matrix)
@@ -204,12 +214,9 @@ class SDFShape(mi.Mesh):
             values[p.name] = v
         self.validate(values)
         self.values = values
-        for p in self.PARAMS:
-            dr.make_opaque(self.params[p.name])
         check_finite(self.plugin, "center", _scalars(self.center))
         alpha, beta, remap = self.domain.values()
         self._check_domain(alpha, beta, self.domain.axes, remap)
-        self.domain.refresh()
         self._update()
 
     # ---- the shape interface used by mitsdf.ray_intersect ---------------------------------
@@ -219,7 +226,7 @@ class SDFShape(mi.Mesh):
 
     def local_ray(self, ray):
         """The ray in the centred local frame, where tracing keeps the most float precision."""
-        return self.to_local @ ray.o - self.center, self.to_local @ ray.d
+        return self.k_to_local @ ray.o - self.k_center, self.k_to_local @ ray.d
 
     def trace(self, ray, settings, tmax, active=True):
         """Nearest hit of ``ray`` in (0, tmax]; ``TraceResult`` with t in world units."""
@@ -263,7 +270,7 @@ class SDFShape(mi.Mesh):
                 f = self.local_distance(q)
                 dr.backward_from(f)
                 g = dr.detach(dr.grad(q))
-        return dr.normalize(mi.Vector3f(self.to_world @ mi.Normal3f(g)))
+        return dr.normalize(mi.Vector3f(self.k_to_world @ mi.Normal3f(g)))
 
     def to_string(self):
         vals = ", ".join(f"{k}={v}" for k, v in self.values.items())

@@ -26,7 +26,7 @@ class SDFSphere(SDFShape):
     PARAMS = (Param("radius", "float", 1.0, positive=True),)
 
     def distance(self, q):
-        return primitives.sphere(q, self.params["radius"])
+        return primitives.sphere(q, self.kp["radius"])
 
     def local_bounds(self):
         r = self.values["radius"]

@@ -27,7 +27,7 @@ class SDFTorus(SDFShape):
               Param("minor_radius", "float", 0.25, positive=True))
 
     def distance(self, q):
-        return primitives.torus(q, self.params["major_radius"], self.params["minor_radius"])
+        return primitives.torus(q, self.kp["major_radius"], self.kp["minor_radius"])
 
     def local_bounds(self):
         R, r = self.values["major_radius"], self.values["minor_radius"]

@@ -19,6 +19,7 @@ Parameters common to the skies:
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
 from mitsdf.props import check_finite, fail, read_float, read_transform, reject_unknown
 
@@ -53,19 +54,28 @@ class ProceduralSky(mi.Emitter):
         self.to_world = read_transform(props, plugin)
         floats = dict(scale=(1.0, True), speed=(1.0, False), time_offset=(0.0, False),
                       **self.FLOATS)
-        self.floats = {k: dr.opaque(mi.Float, read_float(props, plugin, k, v, positive=p))
+        self.floats = {k: mi.Float(read_float(props, plugin, k, v, positive=p))
                        for k, (v, p) in floats.items()}
         colors = dict(base_color=[0.02, 0.03, 0.08], **self.COLORS)
         self.colors = {k: read_rgb(props, plugin, k, v) for k, v in colors.items()}
-        dr.make_opaque(*self.colors.values())
         reject_unknown(props, plugin, ["to_world"] + list(floats) + list(colors))
+        self._refresh()
+
+    def _refresh(self):
+        """The kernel's own copies of the parameters, always made in the same order, so an
+        edit through mi.traverse changes values, not the kernel."""
+        self.kf = {k: dr.opaque(mi.Float, float(v[0])) for k, v in self.floats.items()}
+        self.kc = {k: dr.opaque(mi.Color3f, [float(c[0]) for c in v]) for k, v in self.colors.items()}
+        m = np.array(self.to_world.matrix, dtype=np.float64).reshape(4, 4)
+        self.k_to_local = mi.Transform4f(np.linalg.inv(m).astype(np.float32))
+        dr.make_opaque(self.k_to_local)
 
     def radiance(self, d_local, time):
         raise NotImplementedError
 
     def _eval_world(self, d, time):
-        local = dr.normalize(self.to_world.inverse() @ d)
-        return self.radiance(local, time + self.floats["time_offset"])
+        local = dr.normalize(self.k_to_local @ d)
+        return self.radiance(local, time + self.kf["time_offset"])
 
     def eval(self, si, active=True):
         return dr.select(active, self._eval_world(-si.wi, si.time), 0.0)
@@ -104,7 +114,7 @@ class ProceduralSky(mi.Emitter):
             check_finite(self.PLUGIN, k, [value])
             if k == "scale" and not value > 0:
                 fail(self.PLUGIN, k, f"must be > 0 (got {value})")
-        dr.make_opaque(*self.floats.values(), *self.colors.values(), self.to_world)
+        self._refresh()
 
     def to_string(self):
         vals = ", ".join(f"{k}={float(v[0])}" for k, v in self.floats.items())
