@@ -246,9 +246,8 @@ def case_degenerate(kind, n=4000, seed=7):
     o, d = aimed_rays(rng, n, np.zeros(3), 1.1, 3.0)
     t, nn, steps, sec = trace(shape, o, d)
     t_ref = ref(o, d)
-    # Clear rays: the same outcome for the shape grown and shrunk by 1e-3 t.
-    clear = np.ones(n, bool)
-    return compare(d, t, nn, steps, sec, t_ref, clear)
+    # Every ray counts, grazing ones included: the bound has room for them.
+    return compare(d, t, nn, steps, sec, t_ref, np.ones(n, bool))
 
 
 def case_thin_torus(n=4000, seed=8):
@@ -263,5 +262,123 @@ def case_thin_torus(n=4000, seed=8):
     F = lambda p: np.hypot(np.hypot(p[:, 0], p[:, 2]) - R, p[:, 1]) - r  # noqa: E731
     dist = np.linalg.norm(o, axis=1)
     t_ref = dense_first_root(F, o, d, np.maximum(dist - 1.1, 0), dist + 1.1, 2e-4)
-    tc = np.where(np.isfinite(t_ref), t_ref, dist)
     return compare(d, t, nn, steps, sec, t_ref, np.ones(n, bool)) | {"tube_hits": int(np.isfinite(t_ref).sum())}
+
+
+# ---- the table ---------------------------------------------------------------------------------
+
+CASES = [
+    # (name, function, kwargs, stated bound, behaviour)
+    ("sphere r=1e-4 from 3 r", case_scale, dict(radius=1e-4, distance_in_radii=3),
+     "disagree 0, p99 dt/t <= 1e-4", "scale-free: tolerances are relative to t"),
+    ("sphere r=1e4 from 3 r", case_scale, dict(radius=1e4, distance_in_radii=3),
+     "disagree 0, p99 dt/t <= 1e-4", "scale-free"),
+] + [
+    (f"constant size at distance {dist:g}", case_scale, dict(radius=0.1 * dist, distance_in_radii=10),
+     "disagree 0, p99 dt/t <= 1e-4", "identical step counts at every distance")
+    for dist in (1e2, 1e3, 1e4, 1e5)
+] + [
+    ("sphere r=1 translated to 1e4, seen from 5", case_scale,
+     dict(radius=1.0, distance_in_radii=5, center=(1e4, 0.0, 0.0)),
+     "disagree 0, |dt| <= 8 ulp(1e4) (p99 dt/t <= 1e-3)",
+     "rays are traced relative to the shape's centre, so only the ray origin's own float32 "
+     "rounding (ulp(1e4) = 1e-3) remains"),
+] + [
+    (f"plane, {deg:g} deg grazing", case_plane_grazing, dict(degrees=deg, distorted=False),
+     "exact (closed form), 0 steps", "an undistorted plane is never marched")
+    for deg in (0.5, 1, 2, 5, 10)
+] + [
+    (f"rippled plane (alpha 6, beta 0.05, y), {deg:g} deg", case_plane_grazing,
+     dict(degrees=deg, distorted=True),
+     "disagree <= 2%" if deg >= 5 else "no NaN, p99 dt/t <= 5e-4 on hits; misses reported",
+     "bounded by the step cap; below ~5 deg shallow crossings are taken for near misses "
+     "(Newton does not converge on the ripples) and reported as misses")
+    for deg in (0.5, 1, 2, 5, 10)
+] + [
+    (f"ray from inside the {k}", case_inside, dict(kind=k),
+     "exit point exact, normal along the ray", "reports the exit intersection, as Mitsuba's "
+     "analytic sphere does") for k in INSIDE
+] + [
+    ("ray from inside the torus tube", case_torus_inside, {},
+     "disagree <= 5%, exits exact", "the exit of the tube; see notes"),
+    ("epsilon 1e-9 (below float resolution)", case_settings, dict(epsilon=1e-9),
+     "disagree 0, no stall", "the tolerance is floored at the float resolution of the point"),
+    ("max_steps = 1", case_settings, dict(max_steps=1),
+     "no hit, no NaN", "every ray is exhausted and reported as a miss"),
+    ("max_steps = 100000", case_settings, dict(max_steps=100000),
+     "same as the default, bounded time", "rays stop by convergence or bounds long before"),
+] + [
+    (f"distortion alpha={a:g} beta={b:g} (alpha beta = {a * b:g})", case_fold, dict(alpha=a, beta=b),
+     "disagree <= 0.5%, no normal facing the ray", "steps divided by the Lipschitz bound "
+     "1 + sqrt(3) alpha beta; folds (alpha beta > 0.87) change nothing")
+    for a, b in ((4.0, 0.25), (6.0, 0.25), (50.0, 0.02), (50.0, 0.005))
+] + [
+    (k, case_degenerate, dict(kind=k), "disagree <= 0.5%, p99 dt/t <= 1e-4",
+     "thin shapes are hit; the 1:100 ellipsoid converges slowly (its bound is 100x below "
+     "the distance on the flat side)") for k in DEGENERATE
+] + [
+    ("torus minor radius 1e-3", case_thin_torus, {}, "disagree <= 0.5%, p99 dt/t <= 1e-4",
+     "the tube is found from 3 units away"),
+]
+
+
+def run_all():
+    mi.set_variant("llvm_ad_rgb")
+    mitsdf.register()
+    rows = []
+    for name, fn, kw, bound, behaviour in CASES:
+        rows.append((name, fn(**kw), bound, behaviour))
+    return rows
+
+
+def memory_4k(spp=16):
+    """Render the showcase at 3840x2160 in a child process; its peak memory and time."""
+    import resource
+    import subprocess
+    import sys
+    import tempfile
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "mitsdf.cli", "render",
+                        os.path.join(root, "scenes", "showcase.xml"), "-o",
+                        os.path.join(tmp, "4k.exr"), "-D", "width=3840", "-D", "height=2160",
+                        "--spp", str(spp), "--quiet"], check=True, cwd=root)
+        seconds = time.perf_counter() - t0
+    peak_gib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 2 ** 20
+    return peak_gib, seconds
+
+
+def write(path="docs/extremes.md", memory=True):
+    rows = run_all()
+    lines = ["# mitsdf at the extremes", "",
+             "Written by `python -m mitsdf.extremes`; `tests/test_extremes.py` asserts every "
+             "stated bound from the same measurements. Default tracer settings, llvm_ad_rgb. "
+             "References: float64 closed forms (sphere, box, ellipsoid, plane) or a dense float64 "
+             "root search along each ray (distorted shapes, the torus). Disagreement counts "
+             "hit/miss differences (for the spheres only on rays whose closest approach is farther "
+             "than 1e-3 t from the surface); time is the wall time of the query, compile included.",
+             "", "| case | rays | hits | NaN | disagree | p99 dt/t | max dt/t | steps mean / max | "
+             "s | stated bound | behaviour |", "|" + "---|" * 11]
+    for name, r, bound, behaviour in rows:
+        lines.append(f"| {name} | {r['rays']} | {r['hits']} | {r['nan']} | {r['disagree']:.2%} | "
+                     f"{r['dt_p99']:.1e} | {r['dt_max']:.1e} | {r['steps_mean']:.1f} / "
+                     f"{r['steps_max']} | {r['seconds']:.2f} | {bound} | {behaviour} |")
+    lines.append("")
+    if memory:
+        peak, seconds = memory_4k()
+        lines += ["## Memory", "",
+                  f"`mitsdf render scenes/showcase.xml -D width=3840 -D height=2160 --spp 16` "
+                  f"(passes of at most 2^23 samples): peak resident memory {peak:.2f} GiB, "
+                  f"{seconds:.0f} s on this 2-core machine (24 GiB).", ""]
+    lines += ["## Determinism", "",
+              "The same scene renders bit-identically twice with the same seed "
+              "(`tests/test_scenes.py::test03_renders_are_bit_identical`).", ""]
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w") as f:
+        f.write("\n".join(lines))
+    return rows
+
+
+if __name__ == "__main__":
+    write()

@@ -33,3 +33,10 @@ def test02_shapes_sharing_a_bsdf_all_survive_loading():
                       f'<bsdf type="diffuse"/></shape>' for i in range(4))
     scene = mi.load_string(f'<scene version="3.0.0">{spheres}</scene>')
     assert len(mitsdf.sdf_shapes(scene)) == 4
+
+
+def test03_renders_are_bit_identical():
+    path = os.path.join(os.path.dirname(__file__), "..", "scenes", "showcase.xml")
+    a = np.array(mi.render(mi.load_file(path, width="64", height="36"), spp=2, seed=3))
+    b = np.array(mi.render(mi.load_file(path, width="64", height="36"), spp=2, seed=3))
+    assert np.array_equal(a, b)
