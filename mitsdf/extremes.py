@@ -197,7 +197,8 @@ def case_torus_inside(n=2000, seed=4):
     d = unit(rng.normal(size=(n, 3)))
     t, nn, steps, sec = trace({"type": "sdf_torus", "major_radius": R, "minor_radius": r}, o, d)
     F = lambda p: -(np.hypot(np.hypot(p[:, 0], p[:, 2]) - R, p[:, 1]) - r)  # noqa: E731
-    t_ref = dense_first_root(F, o, d, np.zeros(n), np.full(n, 1.0), 1e-4)
+    # A chord along the ring can stay inside the tube for up to 2 (R + r).
+    t_ref = dense_first_root(F, o, d, np.zeros(n), np.full(n, 2 * (R + r)), 1e-4)
     out = compare(d, t, nn, steps, sec, t_ref, np.ones(n, bool))
     out["normal_along_ray"] = float(np.mean(np.sum(nn[np.isfinite(t)] * d[np.isfinite(t)], 1) > 0))
     return out
@@ -300,7 +301,7 @@ CASES = [
      "analytic sphere does") for k in INSIDE
 ] + [
     ("ray from inside the torus tube", case_torus_inside, {},
-     "disagree <= 5%, exits exact", "the exit of the tube; see notes"),
+     "disagree 0, exits exact", "the exit of the tube, also along long chords of the ring"),
     ("epsilon 1e-9 (below float resolution)", case_settings, dict(epsilon=1e-9),
      "disagree 0, no stall", "the tolerance is floored at the float resolution of the point"),
     ("max_steps = 1", case_settings, dict(max_steps=1),

@@ -3,7 +3,7 @@
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf.tracer import TracerSettings
+from mitsdf.tracer import TracerSettings, only_where
 
 
 def sdf_shapes(scene):
@@ -49,7 +49,8 @@ def intersect_with_stats(scene, ray, active=True, settings=None, **tracer_settin
     ptr = mi.ShapePtr(None)
     for k, shape in enumerate(shapes):
         mine = winner == k
-        n = dr.select(mine, shape.normal(ray, t_best, settings), n)
+        # Only the lanes this shape won pay for its gradient (see tracer.only_where).
+        n, = only_where(mine, lambda n: (shape.normal(ray, t_best, settings),), n)
         ptr = dr.select(mine, mi.ShapePtr(shape), ptr)
 
     frame = mi.Frame3f(n)

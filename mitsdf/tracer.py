@@ -122,17 +122,36 @@ def sphere_trace(distance, o, d, tmin, tmax, step_scale, settings, active=True):
     def tol(t):  # what a polished crossing's |distance| must be below, in t
         eps = settings.epsilon * (t if settings.epsilon_mode == "relative" else 1.0)
         return NEWTON_CONVERGED * eps + FLOAT_GUARD * (origin_scale + t)
-    t, crossing = _polish(distance, o, d, t, sign, hit, step_scale, tol, settings)
+    t, crossing = only_where(hit, lambda t, c: _polish(distance, o, d, t, sign, hit, step_scale,
+                                                     tol, settings), t, mi.Bool(False))
     graze = hit & ~crossing           # see the module docstring
     restart = t + GRAZE_SKIP * hit_tolerance(t, origin_scale, settings)
     t2, _, hit2, steps = _march(distance, o, d, restart, sign, steps, tmax, step_scale,
                                 origin_scale, settings, graze)
-    t2, crossing2 = _polish(distance, o, d, t2, sign, hit2, step_scale, tol, settings)
+    t2, crossing2 = only_where(hit2, lambda t, c: _polish(distance, o, d, t, sign, hit2, step_scale,
+                                                       tol, settings), t2, mi.Bool(False))
     t = dr.select(graze, t2, t)
     hit = dr.select(graze, hit2 & crossing2, hit)
     exhausted = ~hit & (steps >= settings.max_steps) & (t <= tmax)
     hit &= t <= tmax
     return TraceResult(dr.select(hit, t, dr.inf), hit, steps, exhausted)
+
+
+def only_where(active, fn, *state):
+    """``fn(*state)`` on the lanes where ``active``, the state unchanged elsewhere.
+
+    A one-iteration symbolic loop, because a loop is a real branch: a packet of lanes none of
+    which is active skips the work, where a select would compute it for every lane. The
+    post-march work (Newton, grazes, normals) is thus paid only by rays near a shape.
+    """
+    def cond(done, *s):
+        return active & ~done
+
+    def body(done, *s):
+        return (mi.Bool(True), *fn(*s))
+
+    return dr.while_loop((mi.Bool(False),) + tuple(state), cond, body,
+                         label="mitsdf.only_where")[1:]
 
 
 def _march(distance, o, d, t, sign, steps, tmax, step_scale, origin_scale, settings, active):

@@ -159,6 +159,8 @@ class SDFPhong(mi.SamplingIntegrator):
             ds, radiance = emitter.sample_direction(si, sampler.next_2d(hit), hit)
             lit = hit & (ds.pdf > 0)
             f = bsdf.eval(ctx, si, si.to_local(ds.d), lit)
+            # No shadow ray where the BSDF or the light gives nothing (the far side of a shape).
+            lit &= dr.any(mi.Color3f(f * radiance) > 0)
             L += dr.select(lit, f * radiance * self.shadow(scene, si, ds, lit), 0.0)
         background = self.background(scene, ray)
         L = dr.select(hit, L, background)

@@ -56,7 +56,7 @@ def test05_rays_from_inside_report_the_exit(kind):
 def test06_ray_from_inside_the_torus():
     r = E.case_torus_inside()
     sane(r)
-    assert r["disagree"] <= 0.05 and r["dt_p99"] <= 1e-5 and r["normal_along_ray"] == 1.0
+    assert r["disagree"] == 0 and r["dt_p99"] <= 1e-5 and r["normal_along_ray"] == 1.0
 
 
 def test07_extreme_settings():
