@@ -1,0 +1,54 @@
+"""Bad input to the BSDF, the skies and the integrator: refused at load, naming the plugin
+and the parameter (the shapes' and the CLI's cases are in their own test files)."""
+
+import pytest
+
+import mitsuba as mi
+
+BAD = [
+    ({"type": "phong", "diffuse_reflectance": {"type": "rgb", "value": [1.2, 0.1, 0.1]}},
+     "phong", "diffuse_reflectance"),
+    ({"type": "phong", "specular_reflectance": {"type": "rgb", "value": [-0.1, 0.1, 0.1]}},
+     "phong", "specular_reflectance"),
+    ({"type": "phong", "exponent": 0.0}, "phong", "exponent"),
+    ({"type": "phong", "shininess": 3.0}, "phong", "shininess"),
+    ({"type": "firework", "scale": 0.0}, "firework", "scale"),
+    ({"type": "firework", "petals": -2.0}, "firework", "petals"),
+    ({"type": "firework", "speed": float("nan")}, "firework", "speed"),
+    ({"type": "firework", "base_color": {"type": "rgb", "value": [-1.0, 0.0, 0.0]}},
+     "firework", "base_color"),
+    ({"type": "ghost_sky", "ghost_colour": 1.0}, "ghost_sky", "ghost_colour"),
+    ({"type": "ghost_sky", "time_offset": float("inf")}, "ghost_sky", "time_offset"),
+    ({"type": "sdf_phong", "shadow_max_steps": 0}, "sdf_phong", "shadow_max_steps"),
+    ({"type": "sdf_phong", "fog_exponent": -3.0}, "sdf_phong", "fog_exponent"),
+    ({"type": "sdf_phong", "fog_color": {"type": "rgb", "value": [-1.0, 0.0, 0.0]}},
+     "sdf_phong", "fog_color"),
+    ({"type": "sdf_phong", "epsilon_mode": "footprint"}, "sdf_phong", "epsilon_mode"),
+    ({"type": "sdf_phong", "normals": "magic"}, "sdf_phong", "normals"),
+    ({"type": "sdf_phong", "max_steps": 2.5}, "sdf_phong", "max_steps"),
+]
+
+
+@pytest.mark.parametrize("props,plugin,param", BAD, ids=[f"{p}-{q}" for _, p, q in BAD])
+def test01_refused_naming_plugin_and_parameter(props, plugin, param):
+    with pytest.raises(Exception) as e:
+        mi.load_dict(props)
+    msg = str(e.value)
+    assert plugin in msg and param in msg, msg
+
+
+def test02_nothing_half_loaded():
+    """A scene with one bad shape is not loaded at all."""
+    with pytest.raises(Exception):
+        mi.load_string('<scene version="3.0.0"><shape type="sdf_sphere"/>'
+                       '<shape type="sdf_box"><vector name="half_extents" value="1, -1, 1"/>'
+                       '</shape></scene>')
+
+
+def test03_bad_sky_edit_is_refused():
+    scene = mi.load_dict({"type": "scene", "sky": {"type": "firework"}})
+    params = mi.traverse(scene)
+    key = next(k for k in params.keys() if k.endswith(".scale"))
+    params[key] = -1.0
+    with pytest.raises(Exception, match="firework: parameter 'scale'"):
+        params.update()
