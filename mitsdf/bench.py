@@ -282,8 +282,10 @@ def run(tiny=False, out="docs/bench"):
     results["peers"] = peers(res, runs)
     progress("peers")
 
-    # ---- threads
+    # ---- threads, and where the full scene's time goes
     results["threads"] = threads(work_full, runs)
+    results["profile"] = profile(full, runs)
+    progress("profile")
     dr.set_flag(dr.JitFlag.KernelHistory, False)
     results["targets"] = targets(results)
     os.makedirs(out, exist_ok=True)
@@ -360,6 +362,35 @@ def threads(work, runs):
         dr.set_thread_count(n)
         out[str(n)] = timed(lambda: render(work.scene, integ), runs)
     dr.set_thread_count(before)
+    return out
+
+
+def profile(size, runs):
+    """The full scene's time by part: the same frame with shadows off, hard and soft, and
+    without each SDF shape (shadows off)."""
+    import re
+    text = open(os.path.join(ROOT, "scenes", "showcase.xml")).read()
+    stage = os.path.join(ROOT, "scenes", "include", "stage.xml")
+    ids = re.findall(r'<shape type="sdf_[a-z]+" id="([a-z]+)">', text)
+    out = {}
+
+    def frame(xml, shadows):
+        scene = mi.load_string(xml.replace("include/stage.xml", stage), width=str(size[0]),
+                               height=str(size[1]), spp="1")
+        integ = mi.load_dict({"type": "sdf_phong", "shadows": shadows, "fog_density": 2e-4,
+                              "ambient": {"type": "rgb", "value": [0.08, 0.08, 0.1]}})
+        return timed(lambda: render(scene, integ), runs)
+
+    for shadows in ("none", "hard", "soft"):
+        out[f"all shapes, shadows {shadows}"] = frame(text, shadows)
+    for sid in ids:
+        pruned = re.sub(r'<shape type="sdf_[a-z]+" id="%s">.*?</shape>' % sid, "", text, flags=re.S)
+        out[f"without {sid}, shadows none"] = frame(pruned, "none")
+    bare = text
+    for sid in ids:
+        if sid != "floor":
+            bare = re.sub(r'<shape type="sdf_[a-z]+" id="%s">.*?</shape>' % sid, "", bare, flags=re.S)
+    out["floor and sky only, shadows none"] = frame(bare, "none")
     return out
 
 

@@ -68,6 +68,18 @@ def write_report(r, out):
     t = r["threads"]
     lines += ["", "## Threads", "", f"Full scene: 1 thread {t['1']:.1f} ms, 2 threads {t['2']:.1f} ms "
               f"(gain x{t['1'] / t['2']:.2f}).", ""]
+    prof = r.get("profile", {})
+    if prof:
+        lines += ["## Where the full scene's time goes", "",
+                  "The same frame, median ms, with parts removed:", "", "| variant | ms |", "|---|---|"]
+        lines += [f"| {k} | {v:.1f} |" for k, v in prof.items()]
+        soft, none = prof.get("all shapes, shadows soft"), prof.get("all shapes, shadows none")
+        bare = prof.get("floor and sky only, shadows none")
+        if soft and none and bare:
+            lines += ["", f"Soft shadows cost {soft - none:.0f} ms; the primary march of the four "
+                      f"marched shapes {none - bare:.0f} ms; film, sampler, sky, fog and the "
+                      f"closed-form floor {bare:.0f} ms. The 150 ms target is missed by "
+                      f"x{soft / 150:.2f}: each part would have to halve.", ""]
     lines += ["## Sweeps", ""]
     for name, rows in r["workloads"].items():
         lines += [f"### {name}", "", table(rows), ""]
