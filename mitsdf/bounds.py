@@ -1,7 +1,6 @@
 """Ray clipping against a shape's bounds, so that rays outside them cost no steps."""
 
 import drjit as dr
-import mitsuba as mi
 
 
 def clip_box(o, d, lo, hi):

@@ -90,7 +90,6 @@ class Progress:
 
 
 def render_command(args):
-    import mitsuba as mi
     import mitsdf
     mitsdf.register(args.variant)
     from mitsdf.render import render_passes, split_passes, write_image

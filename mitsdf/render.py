@@ -1,6 +1,5 @@
 """Rendering in passes (bounded memory) and writing images through mi.Bitmap."""
 
-import drjit as dr
 import mitsuba as mi
 import numpy as np
 
