@@ -23,15 +23,21 @@ def check_finite(plugin, name, values):
         fail(plugin, name, f"must be finite (got {list(values)})")
 
 
+def check_value(plugin, name, value, positive=False):
+    """The checks of a float or a 3-vector, at load and again after an edit."""
+    comps = [value] if isinstance(value, float) else list(value)
+    check_finite(plugin, name, comps)
+    if positive and not all(c > 0 for c in comps):
+        what = "be > 0" if isinstance(value, float) else "have every component > 0"
+        fail(plugin, name, f"must {what} (got {value})")
+    return value
+
+
 def read_float(props, plugin, name, default, positive=False):
     value = props.get(name, default)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         fail(plugin, name, f"must be a float (got {type(value).__name__})")
-    value = float(value)
-    check_finite(plugin, name, [value])
-    if positive and not value > 0:
-        fail(plugin, name, f"must be > 0 (got {value})")
-    return value
+    return check_value(plugin, name, float(value), positive)
 
 
 def read_vector(props, plugin, name, default, positive=False):
@@ -43,10 +49,22 @@ def read_vector(props, plugin, name, default, positive=False):
         comps = [float(value[i]) for i in range(3)]
     except Exception:
         fail(plugin, name, f"must be a point or vector (got {type(value).__name__})")
-    check_finite(plugin, name, comps)
-    if positive and not all(c > 0 for c in comps):
-        fail(plugin, name, f"must have every component > 0 (got {comps})")
-    return comps
+    return check_value(plugin, name, comps, positive)
+
+
+def read_rgb(props, plugin, name, default):
+    """A non-negative constant colour (<rgb> or a single <float>) as an ``mi.Color3f``."""
+    value = props.get(name, default)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value] * 3
+    try:
+        rgb = [float(value[i]) for i in range(3)]
+    except Exception:
+        fail(plugin, name, "must be an rgb colour")
+    check_finite(plugin, name, rgb)
+    if min(rgb) < 0:
+        fail(plugin, name, f"must be non-negative (got {rgb})")
+    return mi.Color3f(rgb)
 
 
 def read_string(props, plugin, name, default):

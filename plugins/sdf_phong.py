@@ -40,8 +40,7 @@ from dataclasses import fields
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf.plugins.sky_emitter import read_rgb
-from mitsdf.props import ParameterError, fail, read_float, read_string, reject_unknown
+from mitsdf.props import ParameterError, fail, read_float, read_rgb, read_string, reject_unknown
 from mitsdf.query import intersect_with_stats, sdf_shapes
 from mitsdf.tracer import TracerSettings, hit_tolerance
 

@@ -30,8 +30,8 @@ import numpy as np
 
 from mitsdf import bounds as bounds_mod
 from mitsdf.domain import DomainMap
-from mitsdf.props import (check_finite, fail, read_float, read_string, read_transform,
-                          read_vector, reject_unknown)
+from mitsdf.props import (check_finite, check_value, fail, read_float, read_string,
+                          read_transform, read_vector, reject_unknown)
 from mitsdf.shadow import soft_shadow
 from mitsdf.tracer import TraceResult, sphere_trace
 
@@ -205,13 +205,8 @@ class SDFShape(mi.Mesh):
     def parameters_changed(self, keys=[]):
         if self._carrier_view:
             return super().parameters_changed(keys)
-        values = {}
-        for p in self.PARAMS:
-            v = _scalars(self.params[p.name])
-            check_finite(self.plugin, p.name, [v] if p.kind == "float" else v)
-            if p.positive and not min([v] if p.kind == "float" else v) > 0:
-                fail(self.plugin, p.name, f"must be > 0 (got {v})")
-            values[p.name] = v
+        values = {p.name: check_value(self.plugin, p.name, _scalars(self.params[p.name]),
+                                      p.positive) for p in self.PARAMS}
         self.validate(values)
         self.values = values
         check_finite(self.plugin, "center", _scalars(self.center))

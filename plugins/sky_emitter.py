@@ -21,25 +21,11 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf.props import check_finite, fail, read_float, read_transform, reject_unknown
+from mitsdf.props import check_value, read_float, read_rgb, read_transform, reject_unknown
 
 # Infinite emitters have no scene bounds here (Python emitters get no set_scene call): the
 # sampled position sits this far along the direction, far outside any scene of ours.
 FAR = 1e5
-
-
-def read_rgb(props, plugin, name, default):
-    value = props.get(name, default)
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        value = [value] * 3
-    try:
-        rgb = [float(value[i]) for i in range(3)]
-    except Exception:
-        fail(plugin, name, "must be an rgb colour")
-    check_finite(plugin, name, rgb)
-    if min(rgb) < 0:
-        fail(plugin, name, f"must be non-negative (got {rgb})")
-    return mi.Color3f(rgb)
 
 
 class ProceduralSky(mi.Emitter):
@@ -54,6 +40,7 @@ class ProceduralSky(mi.Emitter):
         self.to_world = read_transform(props, plugin)
         floats = dict(scale=(1.0, True), speed=(1.0, False), time_offset=(0.0, False),
                       **self.FLOATS)
+        self.positive = {k: p for k, (_, p) in floats.items()}
         self.floats = {k: mi.Float(read_float(props, plugin, k, v, positive=p))
                        for k, (v, p) in floats.items()}
         colors = dict(base_color=[0.02, 0.03, 0.08], **self.COLORS)
@@ -110,10 +97,7 @@ class ProceduralSky(mi.Emitter):
 
     def parameters_changed(self, keys=[]):
         for k, v in self.floats.items():
-            value = float(v[0])
-            check_finite(self.PLUGIN, k, [value])
-            if k == "scale" and not value > 0:
-                fail(self.PLUGIN, k, f"must be > 0 (got {value})")
+            check_value(self.PLUGIN, k, float(v[0]), self.positive[k])
         self._refresh()
 
     def to_string(self):
