@@ -19,6 +19,8 @@ import mitsuba as mi
 import numpy as np
 
 import mitsdf
+from mitsdf.extremes import sphere_clear, sphere_t
+from mitsdf.numpy_rays import hits
 from mitsdf.tracer import TracerSettings
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -126,15 +128,13 @@ def primary_rays(scene):
     return o, d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
-def sphere_hits(o, d, r=1.0):
-    b = np.sum(o * d, 1)
-    disc = b * b - (np.sum(o * o, 1) - r * r)
-    t = np.where(disc >= 0, -b - np.sqrt(np.maximum(disc, 0)), np.inf)
-    t = np.where(t > 0, t, np.inf)
+def sphere_hits(o, d):
+    """The unit sphere's float64 closed form (the extremes study's), its normals and the rays
+    whose closest approach is clear of the surface."""
+    t = sphere_t(o, d, np.zeros(3), 1.0)
     n = o + np.nan_to_num(t, posinf=0)[:, None] * d
-    tc = np.maximum(-b, 1e-9)
-    gap = np.abs(np.linalg.norm(o + tc[:, None] * d, axis=1) - r)
-    return t, n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30), gap > 1e-3 * tc
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+    return t, n, sphere_clear(o, d, np.zeros(3), 1.0)
 
 
 def plane_hits(o, d):
@@ -145,11 +145,7 @@ def plane_hits(o, d):
 
 
 def mitsdf_hits(scene, o, d, settings):
-    ray = mi.Ray3f(mi.Point3f(*[o[:, i].astype(np.float32) for i in range(3)]),
-                   mi.Vector3f(*[d[:, i].astype(np.float32) for i in range(3)]))
-    si = mitsdf.ray_intersect(scene, ray, settings=settings)
-    t = np.array(dr.select(si.is_valid(), si.t, dr.inf), np.float64)
-    n = np.stack([np.array(c, np.float64) for c in (si.n.x, si.n.y, si.n.z)], 1)
+    t, n, _ = hits(scene, o, d, settings)
     return t, n, np.ones(len(o), bool)
 
 

@@ -9,11 +9,11 @@ float64 root search along the ray (distorted shapes, the torus); none uses the t
 import os
 import time
 
-import drjit as dr
 import mitsuba as mi
 import numpy as np
 
 import mitsdf
+from mitsdf.numpy_rays import hits
 
 
 # ---- rays and references ---------------------------------------------------------------------
@@ -95,14 +95,10 @@ def distort64(q, alpha, beta, axes="xyz"):
 # ---- running mitsdf ---------------------------------------------------------------------------
 
 def trace(shape, o, d, **settings):
+    """Hits, normals and steps of one shape, and the wall time of the query."""
     scene = mi.load_dict({"type": "scene", "s": shape})
-    ray = mi.Ray3f(mi.Point3f(*[o[:, i].astype(np.float32) for i in range(3)]),
-                   mi.Vector3f(*[d[:, i].astype(np.float32) for i in range(3)]))
     t0 = time.perf_counter()
-    si, steps = mitsdf.query.intersect_with_stats(scene, ray, True, None, **settings)
-    t = np.array(dr.select(si.is_valid(), si.t, dr.inf), np.float64)
-    n = np.stack([np.array(c, np.float64) for c in (si.n.x, si.n.y, si.n.z)], 1)
-    steps = np.array(steps)
+    t, n, steps = hits(scene, o, d, **settings)
     return t, n, steps, time.perf_counter() - t0
 
 
