@@ -13,6 +13,7 @@ Errors are one line on stderr and a non-zero exit.
 import argparse
 import os
 import sys
+import tempfile
 import time as clock
 
 from mitsdf.scene_file import SceneFileError, load_scene, summarise_error
@@ -89,11 +90,24 @@ class Progress:
         sys.stderr.flush()
 
 
-def render_command(args):
-    import mitsdf
-    mitsdf.register(args.variant)
-    from mitsdf.render import render_passes, split_passes, write_image
+def check_output(path):
+    """Refuse an output that cannot be written now, not after a long render: its folder must
+    exist and take a new file (a probe file, so read-only mounts and root count too)."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise CLIError(f"cannot write output {path!r}: it is a directory")
+    if not os.path.isdir(folder):
+        raise CLIError(f"cannot write output {path!r}: folder {folder!r} does not exist")
+    try:
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError as e:
+        raise CLIError(f"cannot write output {path!r}: {e.strerror} in {folder!r}") from None
+    if os.path.exists(path) and not os.access(path, os.W_OK):
+        raise CLIError(f"cannot write output {path!r}: the file is read-only")
 
+
+def check_render_args(args):
+    """Every argument error before the variant, the scene or the render cost any time."""
     ext = os.path.splitext(args.output)[1].lower()
     if ext not in (".png", ".exr"):
         raise CLIError(f"output must end in .png or .exr (got {args.output!r})")
@@ -103,6 +117,15 @@ def render_command(args):
         raise CLIError(f"--pass-samples must be >= 1 (got {args.pass_samples})")
     if args.time is not None and args.frames is not None:
         raise CLIError("give --time or --frames, not both")
+    check_output(args.output)
+
+
+def render_command(args):
+    check_render_args(args)
+    import mitsdf
+    mitsdf.register(args.variant)
+    from mitsdf.render import render_passes, split_passes, write_image
+
     scene = load_scene(args.scene, dict(args.defines))
     sensor = scene.sensors()[0]
     spp = args.spp or sensor.sampler().sample_count()

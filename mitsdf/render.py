@@ -53,6 +53,6 @@ def write_image(image, sensor, path):
 
 def film_channels(sensor, channels):
     """The film's channel names: colour, alpha, then the integrator's AOVs."""
-    struct = sensor.film().bitmap().struct_()
-    names = [struct[i].name for i in range(struct.field_count())]
+    # Mitsuba 3.9's Struct is a sequence of fields (no field_count()).
+    names = [field.name for field in sensor.film().bitmap().struct_()]
     return names if len(names) == channels else [f"C{i}" for i in range(channels)]

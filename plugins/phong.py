@@ -26,7 +26,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf.props import fail, read_float, reject_unknown
+from mitsdf.props import ParameterError, fail, read_float, reject_unknown
 
 PLUGIN = "phong"
 
@@ -46,25 +46,17 @@ class PhongBSDF(mi.BSDF):
     def __init__(self, props):
         super().__init__(props)
         kd = _constant_rgb(props, "diffuse_reflectance", 0.5)
-        if kd is not None:
+        if kd is not None:  # before get_texture, whose own refusal would not name phong
             self._check_albedo("diffuse_reflectance", kd)
         self.kd = props.get_texture("diffuse_reflectance", 0.5)
-        kd_max = max(kd) if kd is not None else float(self.kd.max())
-        kd_mean = sum(kd) / 3 if kd is not None else float(self.kd.mean())
         ks = _constant_rgb(props, "specular_reflectance", 0.2)
         if ks is None:
             fail(PLUGIN, "specular_reflectance", "must be a constant colour")
         self._check_albedo("specular_reflectance", ks)
         self.exponent = read_float(props, PLUGIN, "exponent", 30.0, positive=True)
-        worst = [a + b for a, b in zip(kd, ks)] if kd is not None else [kd_max + max(ks)]
-        if max(worst) > 1.0 + 1e-6:
-            fail(PLUGIN, "specular_reflectance",
-                 f"plus diffuse_reflectance exceeds 1 (k_d={kd or kd_max}, k_s={ks}): "
-                 "the BSDF would create energy")
-        reject_unknown(props, PLUGIN, ["diffuse_reflectance", "specular_reflectance", "exponent"])
         self.ks = mi.Color3f(ks)
-        ks_mean = sum(ks) / 3
-        self.p_diffuse = kd_mean / max(kd_mean + ks_mean, 1e-12)
+        self._derive(*self._validate("specular_reflectance"))
+        reject_unknown(props, PLUGIN, ["diffuse_reflectance", "specular_reflectance", "exponent"])
         self.m_components = [mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide,
                              mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide]
         self.m_flags = self.m_components[0] | self.m_components[1]
@@ -73,6 +65,41 @@ class PhongBSDF(mi.BSDF):
     def _check_albedo(name, rgb):
         if not all(math.isfinite(v) and 0.0 <= v <= 1.0 for v in rgb):
             fail(PLUGIN, name, f"must have components in [0, 1] (got {rgb})")
+
+    def _validate(self, named):
+        """The checks of load on the current k_d and k_s, naming ``named`` (the edited one)
+        when their sum exceeds 1. Returns (k_d mean, k_s mean)."""
+        ks = [round(float(self.ks[i][0]), 6) for i in range(3)]  # float32 read, legible
+        self._check_albedo("specular_reflectance", ks)
+        if self.kd.is_spatially_varying():
+            kd, kd_max, kd_mean = None, float(self.kd.max()), float(self.kd.mean())
+        else:
+            value = self.kd.eval(dr.zeros(mi.SurfaceInteraction3f))
+            kd = [round(float(value[i][0]), 6) for i in range(3)]
+            self._check_albedo("diffuse_reflectance", kd)
+            kd_max, kd_mean = max(kd), sum(kd) / 3
+        worst = [a + b for a, b in zip(kd, ks)] if kd is not None else [kd_max + max(ks)]
+        if max(worst) > 1.0 + 1e-6:
+            other = ({"specular_reflectance", "diffuse_reflectance"} - {named}).pop()
+            fail(PLUGIN, named, f"plus {other} exceeds 1 (k_d={kd or kd_max}, k_s={ks}): "
+                 "the BSDF would create energy")
+        return kd_mean, sum(ks) / 3
+
+    def _derive(self, kd_mean, ks_mean):
+        """The lobe choice probability, and a snapshot of the accepted values to restore after
+        a refused edit. Opaque, so an edit changes values, not the kernel."""
+        self.p_diffuse = dr.opaque(mi.Float, kd_mean / max(kd_mean + ks_mean, 1e-12))
+        dr.make_opaque(self.ks)
+        tex = mi.traverse(self.kd)
+        self._accepted = (mi.Color3f(self.ks), {k: type(tex[k])(tex[k]) for k in tex.keys()})
+
+    def _restore(self):
+        ks, kd = self._accepted
+        mi.set_property(self.ks, ks)  # in place: the caller's mi.traverse reads this object
+        tex = mi.traverse(self.kd)
+        for k, v in kd.items():
+            tex[k] = v
+        tex.update()
 
     # ---- lobes -----------------------------------------------------------------------------
     def _kd(self, si, active):
@@ -136,8 +163,14 @@ class PhongBSDF(mi.BSDF):
         cb.put("diffuse_reflectance", self.kd, mi.ParamFlags.Differentiable)
         cb.put("specular_reflectance", self.ks, mi.ParamFlags.Differentiable)
 
-    def parameters_changed(self, keys):
-        pass
+    def parameters_changed(self, keys=[]):
+        named = "diffuse_reflectance" if keys == ["diffuse_reflectance"] else "specular_reflectance"
+        try:
+            means = self._validate(named)
+        except ParameterError:
+            self._restore()  # a refused edit leaves the previous, valid BSDF
+            raise
+        self._derive(*means)
 
     def to_string(self):
         return (f"PhongBSDF[diffuse_reflectance={self.kd}, specular_reflectance={self.ks}, "

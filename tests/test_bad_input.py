@@ -38,8 +38,9 @@ def test01_refused_naming_plugin_and_parameter(props, plugin, param):
 
 
 def test02_nothing_half_loaded():
-    """A scene with one bad shape is not loaded at all."""
-    with pytest.raises(Exception):
+    """A scene with one bad shape is not loaded at all, and says which shape and parameter."""
+    with pytest.raises(Exception, match="sdf_box: parameter 'half_extents' must have every "
+                                        "component > 0"):
         mi.load_string('<scene version="3.0.0"><shape type="sdf_sphere"/>'
                        '<shape type="sdf_box"><vector name="half_extents" value="1, -1, 1"/>'
                        '</shape></scene>')

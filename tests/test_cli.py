@@ -1,4 +1,6 @@
-"""The mitsdf command line: PNG and EXR output, frames, defines, one-line errors."""
+"""The mitsdf command line: PNG and EXR output (AOVs and alpha included), frames, defines,
+one-line errors before any render. In-process through ``main(argv)``, so no test pays for a
+new interpreter and JIT; test05 alone runs the real entry point."""
 
 import os
 import subprocess
@@ -9,39 +11,51 @@ import pytest
 
 import mitsuba as mi
 
+from mitsdf import cli
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENE = os.path.join(ROOT, "scenes", "firework_t0.xml")
 SMALL = ["-D", "width=40", "-D", "height=24", "--spp", "2"]
 
 
-def cli(*args):
-    return subprocess.run([sys.executable, "-m", "mitsdf.cli", *args], capture_output=True,
-                          text=True, timeout=300, cwd=ROOT)
+def run(capsys, *args):
+    """main(argv): (exit code, stdout, stderr)."""
+    code = cli.main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
 
 
-def test01_png_and_exr(tmp_path):
+def one_line_error(err):
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mitsdf: error:"), err
+    return lines[0]
+
+
+def test01_png_and_exr(tmp_path, capsys):
     for ext in ("png", "exr"):
         out = tmp_path / f"out.{ext}"
-        r = cli("render", SCENE, "-o", str(out), *SMALL)
-        assert r.returncode == 0, r.stderr
+        code, stdout, err = run(capsys, "render", SCENE, "-o", out, *SMALL)
+        assert code == 0, err
+        assert stdout.strip() == str(out)
         bmp = mi.Bitmap(str(out))
         assert (bmp.width(), bmp.height()) == (40, 24)
         assert np.isfinite(np.array(bmp, dtype=np.float32)).all()
-    assert "[" in r.stderr and "1/1" in r.stderr            # the progress bar
+    assert "[" in err and "1/1" in err                      # the progress bar
 
 
-def test02_frames_follow_time_and_passes_add_up(tmp_path):
+def test02_frames_follow_time_and_passes_add_up(tmp_path, capsys):
     out = tmp_path / "f.exr"
-    r = cli("render", SCENE, "-o", str(out), *SMALL, "--frames", "0:4:2", "--pass-samples", "960")
-    assert r.returncode == 0, r.stderr
+    code, _, err = run(capsys, "render", SCENE, "-o", out, *SMALL, "--frames", "0:4:2",
+                       "--pass-samples", "960")
+    assert code == 0, err
     a = np.array(mi.Bitmap(str(tmp_path / "f_0000.exr")))
     b = np.array(mi.Bitmap(str(tmp_path / "f_0001.exr")))
     assert not (tmp_path / "f_0002.exr").exists()
     assert np.abs(a - b).mean() > 1e-3                      # the sky moved
     # --time 2 renders the second frame's instant.
-    r = cli("render", SCENE, "-o", str(tmp_path / "t.exr"), *SMALL, "--time", "2",
-            "--pass-samples", "960")
-    assert r.returncode == 0, r.stderr
+    code, _, err = run(capsys, "render", SCENE, "-o", tmp_path / "t.exr", *SMALL, "--time", "2",
+                       "--pass-samples", "960")
+    assert code == 0, err
     t = np.array(mi.Bitmap(str(tmp_path / "t.exr")))
     assert np.abs(t - b).mean() < 1e-6
 
@@ -57,23 +71,124 @@ def test02_frames_follow_time_and_passes_add_up(tmp_path):
     (["render", SCENE, "-o", "x.png", "--bogus"], "unrecognized"),
     (["render", SCENE], "-o"),
 ])
-def test03_bad_arguments_one_line_and_nonzero(args, words):
-    r = cli(*args)
-    assert r.returncode != 0
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("mitsdf: error:"), r.stderr
-    assert words in lines[0]
+def test03_bad_arguments_one_line_and_nonzero(args, words, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)                             # x.png, were it written, lands here
+    code, _, err = run(capsys, *args)
+    assert code != 0
+    assert words in one_line_error(err)
+    assert not (tmp_path / "x.png").exists()
 
 
-def test04_bad_scene_names_file_line_and_parameter(tmp_path):
+def test04_bad_scene_names_file_line_and_parameter(tmp_path, capsys):
     bad = tmp_path / "bad.xml"
     bad.write_text('<scene version="3.0.0">\n<shape type="sdf_torus">\n'
                    '<float name="minor_radius" value="-1"/>\n</shape>\n</scene>\n')
-    r = cli("render", str(bad), "-o", str(tmp_path / "x.png"))
-    assert r.returncode != 0
-    msg = r.stderr.strip()
+    code, _, err = run(capsys, "render", bad, "-o", tmp_path / "x.png")
+    assert code != 0
+    msg = one_line_error(err)
     assert "bad.xml" in msg and "line 2" in msg and "sdf_torus" in msg and "minor_radius" in msg
     broken = tmp_path / "broken.xml"
     broken.write_text('<scene version="3.0.0">\n<shape type="sdf_torus">\n</scene>\n')
-    r = cli("render", str(broken), "-o", str(tmp_path / "x.png"))
-    assert r.returncode != 0 and "broken.xml:3" in r.stderr and "malformed XML" in r.stderr
+    code, _, err = run(capsys, "render", broken, "-o", tmp_path / "x.png")
+    assert code != 0
+    msg = one_line_error(err)
+    assert "broken.xml:3" in msg and "malformed XML" in msg
+
+
+def test05_entry_point_exits_nonzero_with_one_line(tmp_path):
+    """The one subprocess: ``python -m mitsdf.cli`` turns main's code into the exit status."""
+    r = subprocess.run([sys.executable, "-m", "mitsdf.cli", "render", SCENE, "-o",
+                        str(tmp_path / "x.jpg")], capture_output=True, text=True, timeout=300,
+                       cwd=ROOT)
+    assert r.returncode == 2
+    assert ".png or .exr" in one_line_error(r.stderr)
+
+
+def unwritable(tmp_path):
+    """A folder this process cannot write to: a read-only one, or /sys for root (whom the
+    permission bits do not stop)."""
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    if os.access(ro, os.W_OK):
+        if not os.path.isdir("/sys"):
+            pytest.skip("no folder that is read-only for this user")
+        return "/sys"
+    return str(ro)
+
+
+def unwritable_output(where, tmp_path):
+    if where == "missing folder":
+        return str(tmp_path / "nowhere" / "x.exr")
+    if where == "a folder":
+        (tmp_path / "x.exr").mkdir()
+        return str(tmp_path / "x.exr")
+    return os.path.join(unwritable(tmp_path), "x.exr")
+
+
+@pytest.mark.parametrize("where", ["missing folder", "a folder", "read-only folder"])
+def test06_unwritable_output_refused_before_loading(where, tmp_path, monkeypatch, capsys):
+    out = unwritable_output(where, tmp_path)
+
+    def no_load(*_):
+        raise AssertionError("the scene was loaded")
+    monkeypatch.setattr(cli, "load_scene", no_load)
+    code, _, err = run(capsys, "render", SCENE, "-o", out, *SMALL, "--frames", "0:4:2")
+    assert code == 2
+    msg = one_line_error(err)
+    assert "cannot write output" in msg and out in msg
+
+
+def aov_scene(tmp_path, integrator, pixel_format="rgb"):
+    """A unit sphere seen head-on from 4 units: depth 3 at the centre, nothing at the corners."""
+    path = tmp_path / "aov.xml"
+    path.write_text(f'''<scene version="3.0.0">
+    <integrator type="sdf_phong">{integrator}</integrator>
+    <sensor type="perspective">
+        <float name="fov" value="40"/>
+        <transform name="to_world"><lookat origin="0, 0, -4" target="0, 0, 0" up="0, 1, 0"/>
+        </transform>
+        <sampler type="independent"><integer name="sample_count" value="2"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="16"/>
+            <string name="pixel_format" value="{pixel_format}"/><rfilter type="box"/></film>
+    </sensor>
+    <shape type="sdf_sphere"/>
+    <emitter type="directional"><vector name="direction" value="0, 0, 1"/></emitter>
+</scene>
+''')
+    return path
+
+
+def channels(path):
+    bmp = mi.Bitmap(str(path))
+    names = [field.name for field in bmp.struct_()]
+    return names, np.array(bmp, dtype=np.float32)
+
+
+def test07_exr_keeps_the_integrator_aovs(tmp_path, capsys):
+    scene = aov_scene(tmp_path, '<string name="aovs" value="depth,normal,steps"/>')
+    out = tmp_path / "aov.exr"
+    code, _, err = run(capsys, "render", scene, "-o", out, "--quiet")
+    assert code == 0, err
+    names, img = channels(out)
+    assert sorted(names) == sorted(["R", "G", "B", "depth.T", "normal.X", "normal.Y",
+                                    "normal.Z", "steps.N"]), names
+    assert img.shape == (16, 24, 8) and np.isfinite(img).all()
+    depth = img[:, :, names.index("depth.T")]
+    assert 2.99 < depth[7:9, 11:13].min() and depth[7:9, 11:13].max() < 3.05   # 4 - radius 1
+    assert depth[0, 0] == 0                                  # a corner ray misses the sphere
+    normal_z = img[7:9, 11:13, names.index("normal.Z")]
+    assert np.allclose(normal_z, -1, atol=0.02)              # facing the camera
+    assert img[7:9, 11:13, names.index("steps.N")].min() >= 0
+
+
+def test08_exr_keeps_the_alpha_of_an_rgba_film(tmp_path, capsys):
+    scene = aov_scene(tmp_path, "", pixel_format="rgba")
+    out = tmp_path / "rgba.exr"
+    code, _, err = run(capsys, "render", scene, "-o", out, "--quiet")
+    assert code == 0, err
+    names, img = channels(out)
+    assert sorted(names) == ["A", "B", "G", "R"], names
+    assert img.shape == (16, 24, 4) and np.isfinite(img).all()
+    alpha = img[:, :, names.index("A")]
+    assert alpha.min() >= 0 and alpha.max() <= 1 and alpha[7:9, 11:13].min() == 1

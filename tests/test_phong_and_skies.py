@@ -10,7 +10,8 @@ from mitsuba.chi2 import BSDFAdapter, ChiSquareTest, SphericalDomain
 
 @pytest.mark.parametrize("wi", [(0, 0, 1), (0.6, 0, 0.8), (0.94, 0.1, 0.31)])
 @pytest.mark.parametrize("exponent", [3.0, 40.0])
-def test01_phong_passes_chi2(wi, exponent):
+def test01_phong_passes_chi2(wi, exponent, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # a failing ChiSquareTest dumps chi2_data.py into the cwd
     wi = [float(v) for v in np.array(wi) / np.linalg.norm(wi)]
     xml = ('<rgb name="diffuse_reflectance" value="0.5, 0.4, 0.3"/>'
            '<rgb name="specular_reflectance" value="0.4"/>'
@@ -38,6 +39,57 @@ def test02_phong_conserves_energy_and_refuses_more():
     _, w = bsdf.sample(mi.BSDFContext(), si, sampler.next_1d(), sampler.next_2d())
     albedo = float(np.mean(np.array(w)[:, 0]))
     assert 0.9 < albedo <= 1.0 + 0.01
+
+
+def phong_at_mirror(bsdf):
+    """f cos at wi = wo = the normal, where both lobes peak."""
+    si = dr.zeros(mi.SurfaceInteraction3f)
+    si.wi = mi.Vector3f(0, 0, 1)
+    return np.array(bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(0, 0, 1))).ravel()
+
+
+def diffuse_fraction(bsdf, n=40000):
+    si = dr.zeros(mi.SurfaceInteraction3f, n)
+    si.wi = mi.Vector3f(0, 0, 1)
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(2, n)
+    bs, _ = bsdf.sample(mi.BSDFContext(), si, sampler.next_1d(), sampler.next_2d())
+    return float(np.mean(np.array(bs.sampled_component) == 0))
+
+
+def load_phong():
+    return mi.load_dict({"type": "phong", "diffuse_reflectance": {"type": "rgb", "value": 0.5},
+                         "specular_reflectance": {"type": "rgb", "value": 0.3}})
+
+
+@pytest.mark.parametrize("key,value,named", [
+    ("specular_reflectance", 0.6, "specular_reflectance' plus diffuse_reflectance exceeds 1"),
+    ("diffuse_reflectance.value", 0.8, "diffuse_reflectance' plus specular_reflectance exceeds 1"),
+    ("specular_reflectance", -0.1, "specular_reflectance' must have components in"),
+    ("diffuse_reflectance.value", float("nan"), "diffuse_reflectance' must have components in"),
+])
+def test06_phong_edit_is_checked_like_load_and_undone(key, value, named):
+    bsdf = load_phong()
+    params = mi.traverse(bsdf)
+    old, f_old = np.array(params[key]), phong_at_mirror(bsdf)
+    params[key] = mi.Color3f(value)
+    with pytest.raises(Exception, match=f"phong: parameter '{named}"):
+        params.update()
+    assert np.array_equal(np.array(params[key]), old)       # reads its previous value
+    assert np.array_equal(phong_at_mirror(bsdf), f_old)     # and the BSDF is the previous one
+
+
+def test07_phong_valid_edit_changes_the_bsdf_and_its_sampling():
+    bsdf = load_phong()
+    assert abs(diffuse_fraction(bsdf) - 0.5 / 0.8) < 0.01
+    params = mi.traverse(bsdf)
+    params["diffuse_reflectance.value"] = mi.Color3f(0.2)
+    params["specular_reflectance"] = mi.Color3f(0.5, 0.4, 0.3)
+    params.update()
+    n = 30.0                                                 # the default exponent
+    expected = 0.2 / np.pi + np.array([0.5, 0.4, 0.3]) * (n + 2) / (2 * np.pi)
+    assert np.allclose(phong_at_mirror(bsdf), expected, rtol=1e-5)
+    assert abs(diffuse_fraction(bsdf) - 0.2 / 0.6) < 0.01   # the lobe choice follows the edit
 
 
 def sky_radiance(kind, time, dirs, **params):
