@@ -5,17 +5,44 @@ call ``mitsdf.register()`` again after switching variants.
 """
 
 import importlib
+import importlib.util
+import os
 import sys
 
 import mitsuba as mi
 
 from mitsdf.llvm import UnusableLLVM, check_llvm
+from mitsdf.query import ray_intersect, ray_intersect_preliminary, ray_test, sdf_shapes, soft_shadow
 from mitsdf.tracer import TracerSettings
 
 __version__ = "0.1.0"
-__all__ = ["register", "ray_intersect", "sdf_shapes", "TracerSettings", "UnusableLLVM"]
+__all__ = ["register", "ray_intersect", "ray_intersect_preliminary", "ray_test", "soft_shadow",
+           "sdf_shapes", "TracerSettings", "UnusableLLVM"]
 
 _registered_for = None
+
+
+def _bind_plugins():
+    """Make ``mitsdf.plugins`` the plugins of this very tree.
+
+    Installed, the plugins are ``mitsdf/plugins``. In a checkout they are the top-level
+    ``plugins/`` beside this package: bind them here by path, so that a copy of the checkout
+    loads its own plugins, never those of another tree an editable install points to.
+    """
+    if "mitsdf.plugins" in sys.modules:
+        return
+    here = os.path.dirname(os.path.abspath(__file__))
+    checkout = os.path.join(os.path.dirname(here), "plugins")
+    if os.path.isdir(os.path.join(here, "plugins")) or not os.path.isfile(
+            os.path.join(checkout, "__init__.py")):
+        return
+    spec = importlib.util.spec_from_file_location(
+        "mitsdf.plugins", os.path.join(checkout, "__init__.py"),
+        submodule_search_locations=[checkout])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["mitsdf.plugins"] = module
+    spec.loader.exec_module(module)
+    globals()["plugins"] = module
 
 
 def register(variant=None):
@@ -29,6 +56,7 @@ def register(variant=None):
     check_llvm(variant)
     if _registered_for == variant:
         return
+    _bind_plugins()
     from mitsdf import plugins
     for name in plugins.MODULES:
         module = f"mitsdf.plugins.{name}"
@@ -39,8 +67,6 @@ def register(variant=None):
             importlib.import_module(module)
     _registered_for = variant
 
-
-from mitsdf.query import ray_intersect, sdf_shapes  # noqa: E402
 
 if mi.variant() is not None:
     register()

@@ -63,9 +63,10 @@ def build_parser():
     r.add_argument("--pass-samples", type=int, default=DEFAULT_PASS_SAMPLES,
                    help="most samples (pixels x spp) in one pass")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
-    b = sub.add_parser("bench", help="the speed/accuracy study (writes docs/bench)")
+    b = sub.add_parser("bench", help="the speed/accuracy study (mitsdf_studies.bench)")
     b.add_argument("--tiny", action="store_true", help="a quick run that only proves it works")
-    b.add_argument("--out", default="docs/bench")
+    b.add_argument("--out", required=True, metavar="DIR",
+                   help="folder for README.md, results.json and pareto.png (docs/bench)")
     sub.add_parser("doctor", help="check the installation (LLVM, variants)")
     return p
 
@@ -167,7 +168,7 @@ def main(argv=None):
         if args.command == "bench":
             import mitsuba as mi
             mi.set_variant("llvm_ad_rgb")
-            from mitsdf.bench import bench_command
+            from mitsdf_studies.bench import bench_command  # the studies: only here
             return bench_command(args)
         return doctor_command(args)
     except (CLIError, SceneFileError) as e:

@@ -21,38 +21,20 @@ import mitsuba as mi
 AXES = "xyz"
 
 
-class DomainMap:
-    """The traversable values (``_alpha``, ``_beta``, ``_remap_values``) are edited in place
-    by ``mi.traverse``; ``refresh`` re-derives the kernel's own copies from them, always in the
-    same order, so that an edit changes values, never the kernel (Dr.Jit orders a kernel's
-    inputs by their creation)."""
+class Distortion:
+    """One shape's distortion and remap as Python floats: what its bounds and Lipschitz
+    factor are worked out from. ``kernel_spec`` lists the values its kernel reads (only the
+    enabled stages'); ``apply`` maps a point with those values."""
 
     def __init__(self, alpha=0.0, beta=0.0, axes="xyz", remap=None):
-        # Opaque: editing a value through mi.traverse must not recompile the kernel.
-        self._alpha = dr.opaque(mi.Float, alpha)
-        self._beta = dr.opaque(mi.Float, beta)
-        self._remap_values = None if remap is None else [dr.opaque(mi.Float, v) for v in remap]
-        self.axes = axes
+        self.alpha, self.beta, self.axes = float(alpha), float(beta), axes
+        self.remap = None if remap is None else tuple(float(v) for v in remap)
         self.index = [AXES.index(a) for a in axes]
-
-    def values(self):
-        """(alpha, beta, remap or None) as Python floats."""
-        remap = None
-        if self._remap_values is not None:
-            remap = tuple(float(v[0]) for v in self._remap_values)
-        return float(self._alpha[0]), float(self._beta[0]), remap
-
-    def refresh(self):
-        self.alpha, self.beta, self.remap = self.values()
         self.distorted = self.beta != 0.0
-        self._k_alpha = dr.opaque(mi.Float, self.alpha)
-        self._k_beta = dr.opaque(mi.Float, self.beta)
         if self.remap is not None:
             gamma, delta, epsilon = self.remap
             self.scale = (epsilon - delta) / (2.0 * gamma)   # k
             self.shift = self.scale * gamma + delta          # c
-            self._scale = dr.opaque(mi.Float, self.scale)
-            self._shift = dr.opaque(mi.Float, self.shift)
 
     @property
     def identity(self):
@@ -67,18 +49,27 @@ class DomainMap:
             L *= abs(self.scale) if len(self.index) == 3 else max(1.0, abs(self.scale))
         return L
 
-    def apply(self, q):
+    def kernel_spec(self):
+        spec = []
+        if self.distorted:
+            spec += [("distort_alpha", mi.Float, self.alpha), ("distort_beta", mi.Float, self.beta)]
+        if self.remap is not None:
+            spec += [("remap_scale", mi.Float, self.scale), ("remap_shift", mi.Float, self.shift)]
+        return spec
+
+    def apply(self, q, k):
+        """The mapped point; ``k`` holds the opaque values of ``kernel_spec``."""
         if self.identity:
             return q
         c = [q.x, q.y, q.z]
         if self.distorted:
-            a = self._k_alpha
-            s = self._k_beta * dr.sin(a * q.x) * dr.cos(a * q.y) * dr.sin(a * q.z)
+            a = k["distort_alpha"]
+            s = k["distort_beta"] * dr.sin(a * q.x) * dr.cos(a * q.y) * dr.sin(a * q.z)
             for i in self.index:
                 c[i] = c[i] + s
         if self.remap is not None:
             for i in self.index:
-                c[i] = dr.fma(c[i], self._scale, self._shift)
+                c[i] = dr.fma(c[i], k["remap_scale"], k["remap_shift"])
         return mi.Point3f(c[0], c[1], c[2])
 
     # ---- bounds: where in q can the mapped point land inside a given region -------------

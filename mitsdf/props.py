@@ -11,11 +11,16 @@ import numpy as np
 
 
 class ParameterError(ValueError):
-    pass
+    """A refused parameter: ``plugin``, ``parameter`` and ``why`` are kept apart, so that a
+    caller can name the parameter as its user knows it without parsing the text."""
+
+    def __init__(self, plugin, parameter, why):
+        self.plugin, self.parameter, self.why = plugin, parameter, why
+        super().__init__(f"{plugin}: parameter '{parameter}' {why}")
 
 
 def fail(plugin, name, why):
-    raise ParameterError(f"{plugin}: parameter '{name}' {why}")
+    raise ParameterError(plugin, name, why)
 
 
 def check_finite(plugin, name, values):
@@ -78,10 +83,14 @@ def reject_unknown(props, plugin, known):
     """Mitsuba would also refuse them, but later and without saying what is accepted."""
     unknown = [k for k in props.unqueried() if not k.startswith("_arg_")]
     if unknown:
-        raise ParameterError(
-            f"{plugin}: unknown parameter(s) {', '.join(repr(k) for k in unknown)}; "
-            f"accepted: {', '.join(sorted(known))}"
-        )
+        raise UnknownParameterError(plugin, unknown, known)
+
+
+class UnknownParameterError(ValueError):
+    def __init__(self, plugin, unknown, known):
+        self.plugin, self.parameters = plugin, list(unknown)
+        super().__init__(f"{plugin}: unknown parameter(s) {', '.join(repr(k) for k in unknown)}; "
+                         f"accepted: {', '.join(sorted(known))}")
 
 
 def read_transform(props, plugin, name="to_world"):

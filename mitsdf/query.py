@@ -1,70 +1,167 @@
-"""The scene query: the nearest hit over the SDF shapes and Mitsuba's native shapes."""
+"""The scene query: Mitsuba's scene methods over SDF and native shapes alike.
+
+``ray_intersect_preliminary``, ``ray_intersect`` and ``ray_test`` mean what ``mi.Scene``'s
+methods of the same names mean, with the scene's SDF shapes included; ``soft_shadow`` is the
+penumbra counterpart of ``ray_test``. Every mitsdf integrator goes through these; none keeps
+intersection code of its own.
+
+SDF shapes are recognised by the ``ShapeRecord`` they carry (``shape.record``), so this module
+needs nothing from the plugin layer. Native preliminary hits are turned into interactions only
+on the lanes a native shape won: a carrier lane given to ``compute_surface_interaction`` would
+come back as garbage.
+"""
 
 import drjit as dr
 import mitsuba as mi
 
+from mitsdf import shape_trace
+from mitsdf.shape_record import ShapeRecord
 from mitsdf.tracer import TracerSettings, only_where
 
 
 def sdf_shapes(scene):
     """The scene's mitsdf shapes, in a stable order (``scene.shapes()`` is not file order)."""
-    from mitsdf.plugins.sdf_shape import SDFShape
-    shapes = [s for s in scene.shapes() if isinstance(s, SDFShape)]
+    shapes = [s for s in scene.shapes() if isinstance(getattr(s, "record", None), ShapeRecord)]
     return sorted(shapes, key=lambda s: s.id())
 
 
-def ray_intersect(scene, ray, active=True, settings=None, **tracer_settings):
-    """Like ``scene.ray_intersect``: a ``mi.SurfaceInteraction3f`` for the nearest hit.
-
-    SDF hits fill ``t``, ``p``, ``n`` (= ``sh_frame.n``, unit, out of the solid), ``sh_frame``,
-    ``wi``, ``shape``, ``time`` and ``wavelengths``; their ``uv`` is zero. ``tracer_settings``
-    are the fields of ``TracerSettings`` (``max_steps``, ``epsilon``, ``relaxation``, ...).
-    """
-    si, _ = intersect_with_stats(scene, ray, active, settings, **tracer_settings)
-    return si
+def _has_native(scene, shapes):
+    return len(scene.shapes()) > len(shapes)
 
 
-def intersect_with_stats(scene, ray, active=True, settings=None, **tracer_settings):
-    """``ray_intersect`` plus the sphere-tracing steps spent per ray (summed over shapes)."""
-    settings = TracerSettings.make(settings, **tracer_settings)
-    active = mi.Bool(active)
-    si = scene.ray_intersect(ray, active)   # native shapes; the carriers are never hit
-    t_best = dr.select(si.is_valid(), si.t, dr.inf)
-    t_best = dr.minimum(t_best, ray.maxt)
+def _nearest(scene, ray, active, settings):
+    """Native preliminary hit, nearest t over all shapes, index of the nearest SDF shape
+    (``len(shapes)``: none) and the sphere-tracing steps spent per ray."""
     shapes = sdf_shapes(scene)
-    winner = mi.UInt32(len(shapes))         # index of the nearest SDF shape, or none
+    if _has_native(scene, shapes):
+        pi = scene.ray_intersect_preliminary(ray, active=active)
+    else:   # no native shape to ask: no native intersection call
+        pi = dr.zeros(mi.PreliminaryIntersection3f)
+        pi.t = dr.inf
+    t_best = dr.minimum(dr.select(pi.is_valid(), pi.t, dr.inf), ray.maxt)
+    winner = mi.UInt32(len(shapes))
     steps = mi.UInt32(0)
     for k, shape in enumerate(shapes):
-        # Clip each shape's march to the nearest hit so far: occluded shapes cost less.
-        res = shape.trace(ray, settings, t_best, active)
+        # Each shape's march is clipped to the nearest hit so far: occluded shapes cost less.
+        res = shape_trace.trace(shape.record, ray, settings, t_best, active)
         closer = res.hit & (res.t < t_best)
         t_best = dr.select(closer, res.t, t_best)
         winner = dr.select(closer, k, winner)
         steps += res.steps
+    return pi, t_best, winner, steps, shapes
+
+
+def _pointers(shapes, index, active):
+    # Gathered from an array rather than written as literals: a pointer literal would make
+    # every load of the same scene compile a kernel of its own.
+    return dr.gather(mi.ShapePtr, mi.ShapePtr(shapes), index, active)
+
+
+def ray_intersect_preliminary(scene, ray, active=True, settings=None, **tracer_settings):
+    """Like ``scene.ray_intersect_preliminary``: a ``mi.PreliminaryIntersection3f`` (t detached,
+    ``shape`` the nearest shape). Pass it to ``compute_surface_interaction`` of this module."""
+    settings = TracerSettings.make(settings, **tracer_settings)
+    pi, t, winner, _, shapes = _nearest(scene, ray, mi.Bool(active), settings)
+    if shapes:
+        sdf = winner < len(shapes)
+        pi.t = dr.select(sdf, t, pi.t)
+        pi.valid |= sdf
+        pi.shape = dr.select(sdf, _pointers(shapes, winner, sdf), pi.shape)
+        pi.prim_index = dr.select(sdf, 0, pi.prim_index)
+        pi.instance = dr.select(sdf, mi.ShapePtr(None), pi.instance)
+    return pi
+
+
+def ray_intersect(scene, ray, ray_flags=mi.RayFlags.All, active=True, settings=None,
+                  **tracer_settings):
+    """Like ``scene.ray_intersect``: a ``mi.SurfaceInteraction3f`` for the nearest hit.
+
+    SDF hits fill ``t``, ``p``, ``n`` (= ``sh_frame.n``, unit, out of the solid), ``sh_frame``,
+    ``wi``, ``shape``, ``time`` and ``wavelengths``. ``tracer_settings`` are the fields of
+    ``TracerSettings`` (``max_steps``, ``epsilon``, ``relaxation``, ...).
+    """
+    si, _ = intersect_with_stats(scene, ray, active, settings, ray_flags, **tracer_settings)
+    return si
+
+
+def intersect_with_stats(scene, ray, active=True, settings=None, ray_flags=mi.RayFlags.All,
+                         **tracer_settings):
+    """``ray_intersect`` plus the sphere-tracing steps spent per ray (summed over shapes)."""
+    settings = TracerSettings.make(settings, **tracer_settings)
+    active = mi.Bool(active)
+    pi, t, winner, steps, shapes = _nearest(scene, ray, active, settings)
+    sdf = winner < len(shapes)
+    if _has_native(scene, shapes):
+        native = active & ~sdf & pi.is_valid()
+        si = pi.compute_surface_interaction(ray, ray_flags, native)
+        si.t = dr.select(native, si.t, dr.inf)
+    else:
+        si = dr.zeros(mi.SurfaceInteraction3f)
+        si.t = dr.inf
     if not shapes:
         return si, steps
-
-    sdf_hit = winner < len(shapes)
     n = mi.Vector3f(0.0)
-    ptr = mi.ShapePtr(None)
     for k, shape in enumerate(shapes):
-        mine = winner == k
         # Only the lanes this shape won pay for its gradient (see tracer.only_where).
-        n, = only_where(mine, lambda n: (shape.normal(ray, t_best, settings),), n)
-        ptr = dr.select(mine, mi.ShapePtr(shape), ptr)
-
-    frame = mi.Frame3f(n)
-    si.t = dr.select(sdf_hit, t_best, si.t)
-    si.p = dr.select(sdf_hit, dr.fma(ray.d, t_best, ray.o), si.p)
-    si.n = dr.select(sdf_hit, n, si.n)
-    for name in ("s", "t", "n"):
-        setattr(si.sh_frame, name, dr.select(sdf_hit, getattr(frame, name), getattr(si.sh_frame, name)))
-    si.dp_du = dr.select(sdf_hit, frame.s, si.dp_du)
-    si.dp_dv = dr.select(sdf_hit, frame.t, si.dp_dv)
-    si.uv = dr.select(sdf_hit, mi.Point2f(0.0), si.uv)
-    si.shape = dr.select(sdf_hit, ptr, si.shape)
-    si.prim_index = dr.select(sdf_hit, 0, si.prim_index)
-    si.time = ray.time
-    si.wavelengths = ray.wavelengths
+        n, = only_where(winner == k, lambda n: (shape_trace.normal(shape.record, ray, t,
+                                                                   settings),), n)
+    _fill(si, ray, t, n, _pointers(shapes, winner, sdf), sdf)
     si.wi = dr.select(si.is_valid(), si.to_local(-ray.d), -ray.d)
     return si, steps
+
+
+def sdf_interaction(shape, ray, t, active, settings=None):
+    """The interaction of one SDF shape hit at ``t`` (where ``active``)."""
+    settings = TracerSettings.make(settings)
+    active = mi.Bool(active)
+    n, = only_where(active, lambda n: (shape_trace.normal(shape.record, ray, t, settings),),
+                    mi.Vector3f(0.0))
+    si = dr.zeros(mi.SurfaceInteraction3f)
+    si.t = dr.inf
+    _fill(si, ray, t, n, mi.ShapePtr(shape), active)
+    si.wi = dr.select(active, si.to_local(-ray.d), -ray.d)
+    return si
+
+
+def _fill(si, ray, t, n, ptr, sdf):
+    """Write an SDF hit's fields into ``si`` on the lanes ``sdf``."""
+    frame = mi.Frame3f(n)
+    si.t = dr.select(sdf, t, si.t)
+    si.p = dr.select(sdf, dr.fma(ray.d, t, ray.o), si.p)
+    si.n = dr.select(sdf, n, si.n)
+    for name in ("s", "t", "n"):
+        setattr(si.sh_frame, name, dr.select(sdf, getattr(frame, name), getattr(si.sh_frame, name)))
+    si.dp_du = dr.select(sdf, frame.s, si.dp_du)
+    si.dp_dv = dr.select(sdf, frame.t, si.dp_dv)
+    si.uv = dr.select(sdf, mi.Point2f(0.0), si.uv)
+    si.shape = dr.select(sdf, ptr, si.shape)
+    si.prim_index = dr.select(sdf, 0, si.prim_index)
+    si.time = ray.time
+    si.wavelengths = ray.wavelengths
+
+
+def ray_test(scene, ray, active=True, settings=None, **tracer_settings):
+    """Like ``scene.ray_test``: whether anything blocks ``ray`` within (0, ray.maxt)."""
+    settings = TracerSettings.make(settings, **tracer_settings)
+    active = mi.Bool(active)
+    shapes = sdf_shapes(scene)
+    blocked = scene.ray_test(ray, active) if _has_native(scene, shapes) else mi.Bool(False)
+    for shape in shapes:
+        res = shape_trace.trace(shape.record, ray, settings, ray.maxt, active & ~blocked)
+        blocked |= res.hit
+    return blocked
+
+
+def soft_shadow(scene, ray, k, max_steps, active=True, settings=None, **tracer_settings):
+    """Penumbra factor in [0, 1] along a shadow ray: 0 where a native shape blocks it (native
+    shapes cast hard shadows), else the darkest of the SDF shapes' soft shadows."""
+    settings = TracerSettings.make(settings, **tracer_settings)
+    active = mi.Bool(active)
+    shapes = sdf_shapes(scene)
+    blocked = scene.ray_test(ray, active) if _has_native(scene, shapes) else mi.Bool(False)
+    factor = dr.select(blocked, 0.0, 1.0)
+    for shape in shapes:
+        f, _ = shape_trace.soft_shadow(shape.record, ray, ray.maxt, k, max_steps, settings,
+                                       active & (factor > 0))
+        factor = dr.minimum(factor, f)
+    return factor

@@ -52,6 +52,14 @@ NEWTON_CONVERGED = 0.01
 GRAZE_SKIP = 4.0
 
 
+class SettingError(ValueError):
+    """A refused tracer setting; ``setting`` and ``why`` kept apart for the plugins' messages."""
+
+    def __init__(self, setting, why):
+        self.setting, self.why = setting, why
+        super().__init__(f"mitsdf tracer: setting '{setting}' {why}")
+
+
 @dataclass(frozen=True)
 class TracerSettings:
     max_steps: int = 256            # distance evaluations per ray and shape
@@ -66,7 +74,7 @@ class TracerSettings:
 
     def __post_init__(self):
         def bad(name, why):
-            raise ValueError(f"mitsdf tracer: setting '{name}' {why}")
+            raise SettingError(name, why)
         if not isinstance(self.max_steps, int) or self.max_steps < 1:
             bad("max_steps", f"must be an integer >= 1 (got {self.max_steps!r})")
         if not (self.epsilon >= 0.0 and self.epsilon < 1.0):

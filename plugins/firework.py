@@ -1,7 +1,7 @@
 """firework: the seed's first background, a colour-changing flower of cosines.
 
-Parameters of every procedural sky (``to_world``, ``scale``, ``speed``, ``base_color``; see
-``sky_emitter``), plus:
+Parameters of every procedural sky (``to_world``, ``scale``, ``speed``, ``base_color``,
+``time_offset``; see ``sky_emitter``), plus:
 
 ============== ===== ==================================================
 ``petals``     float number of petals, > 0 (6)
@@ -23,6 +23,9 @@ from mitsdf.plugins.sky_emitter import ProceduralSky
 
 
 class Firework(ProceduralSky):
+    # The module docstring is the plugin's reference; help() on the class shows it too.
+    __doc__ = __doc__
+
     PLUGIN = "firework"
     FLOATS = {"petals": (6.0, True), "intensity": (1.0, False)}
 

@@ -1,7 +1,7 @@
 """ghost_sky: the seed's second background, a ghost over sine-wave clouds.
 
-Parameters of every procedural sky (``to_world``, ``scale``, ``speed``, ``base_color``; see
-``sky_emitter``), plus:
+Parameters of every procedural sky (``to_world``, ``scale``, ``speed``, ``base_color``,
+``time_offset``; see ``sky_emitter``), plus:
 
 ================= === ================================
 ``ghost_color``   rgb the ghost's body (0.9 0.9 0.95)
@@ -23,6 +23,9 @@ from mitsdf.plugins.sky_emitter import ProceduralSky
 
 
 class GhostSky(ProceduralSky):
+    # The module docstring is the plugin's reference; help() on the class shows it too.
+    __doc__ = __doc__
+
     PLUGIN = "ghost_sky"
     COLORS = {"ghost_color": [0.9, 0.9, 0.95], "eye_color": [0.02, 0.02, 0.05],
               "cloud_color": [0.35, 0.35, 0.45]}

@@ -43,6 +43,9 @@ def _constant_rgb(props, name, default):
 
 
 class PhongBSDF(mi.BSDF):
+    # The module docstring is the plugin's reference; help() on the class shows it too.
+    __doc__ = __doc__
+
     def __init__(self, props):
         super().__init__(props)
         kd = _constant_rgb(props, "diffuse_reflectance", 0.5)

@@ -20,13 +20,17 @@ from mitsdf.plugins.sdf_shape import Param, SDFShape
 
 
 class SDFBox(SDFShape):
+    # The module docstring is the plugin's reference; help() on the class shows it too.
+    __doc__ = __doc__
+
     PARAMS = (Param("half_extents", "vector", [1.0, 1.0, 1.0], positive=True),)
 
-    def distance(self, q):
-        return primitives.box(q, self.kp["half_extents"])
+    @staticmethod
+    def distance(q, params):
+        return primitives.box(q, params["half_extents"])
 
-    def local_bounds(self):
-        b = self.values["half_extents"]
+    def local_bounds(self, values):
+        b = values["half_extents"]
         return "box", [-v for v in b], list(b)
 
 

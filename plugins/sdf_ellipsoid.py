@@ -23,13 +23,17 @@ from mitsdf.plugins.sdf_shape import Param, SDFShape
 
 
 class SDFEllipsoid(SDFShape):
+    # The module docstring is the plugin's reference; help() on the class shows it too.
+    __doc__ = __doc__
+
     PARAMS = (Param("radii", "vector", [1.0, 1.0, 1.0], positive=True),)
 
-    def distance(self, q):
-        return primitives.ellipsoid(q, self.kp["radii"])
+    @staticmethod
+    def distance(q, params):
+        return primitives.ellipsoid(q, params["radii"])
 
-    def local_bounds(self):
-        r = self.values["radii"]
+    def local_bounds(self, values):
+        r = values["radii"]
         return "box", [-v for v in r], list(r)
 
 

@@ -1,28 +1,33 @@
 """sdf_phong: the seed's look. Sphere-traced primary hits (SDF and native shapes alike), an
 ambient term, every light's BSDF-weighted radiance times a hard or soft shadow, and fog.
 
-=================== ======= ==================================================================
-``ambient``         rgb     ambient light, scaled by the surface's diffuse albedo (0.05)
-``shadows``         string  "none", "hard" or "soft" ("soft")
-``shadow_k``        float   penumbra sharpness k, > 0: larger is harder (8)
-``shadow_max_steps`` integer step cap of the shadow march, >= 1 (96)
-``fog_density``     float   fog factor exp(-density t^exponent), >= 0; 0 is off (0)
-``fog_exponent``    float   exponent of t in the fog factor, > 0 (3)
-``fog_color``       rgb     colour fog fades to (default: the background along the ray;
-                            black reproduces the seed)
-``max_steps``       integer sphere-tracing step cap per ray and shape (256)
-``epsilon``         float   relative hit tolerance (1e-4)
-``relaxation``      float   over-relaxation factor in [1, 2) (1)
-``newton_steps``    integer Newton polishing iterations after a hit (2)
-``epsilon_mode``, ``lipschitz_scale``, ``normals``, ``fd_step``, ``relaxation_fallback``
-                    the other tracer settings (``mitsdf.TracerSettings``), for studies
-``aovs``            string  comma-separated extra channels: "depth", "normal", "steps" ("")
-=================== ======= ==================================================================
+========================= ======= ===========================================================
+``ambient``               rgb     ambient light, scaled by the surface's diffuse albedo (0.05)
+``shadows``               string  "none", "hard" or "soft" ("soft")
+``shadow_k``              float   penumbra sharpness k, > 0: larger is harder (8)
+``shadow_max_steps``      integer step cap of the shadow march, >= 1 (96)
+``fog_density``           float   fog factor exp(-density t^exponent), >= 0; 0 is off (0)
+``fog_exponent``          float   exponent of t in the fog factor, > 0 (3)
+``fog_color``             rgb     colour fog fades to (default: the background along the
+                                  ray; black reproduces the seed)
+``max_steps``             integer sphere-tracing step cap per ray and shape (256)
+``epsilon``               float   relative hit tolerance (1e-4)
+``relaxation``            float   over-relaxation factor in [1, 2) (1)
+``newton_steps``          integer Newton polishing iterations after a hit (2)
+``epsilon_mode``          string  "relative" (tolerance epsilon t) or "absolute" (epsilon)
+``lipschitz_scale``       float   multiplies the Lipschitz bound, > 0; below 1 is unsafe (1)
+``normals``               string  "ad" (exact gradient) or "fd" (central differences)
+``fd_step``               float   finite-difference step for ``normals`` "fd", > 0 (1e-4)
+``relaxation_fallback``   boolean undo a relaxed step that may have skipped a surface (true)
+``aovs``                  string  comma-separated extra channels: "depth", "normal", "steps"
+                                  ("")
+========================= ======= ===========================================================
 
-Lights are Mitsuba's own emitters read through ``sample_direction`` (``directional``, ``point``,
-``spot``, ...); environment emitters are the background instead. Native occluders cast hard
-shadows. The shadow ray leaves the surface offset along the normal by ten hit tolerances,
-which keeps the receiver from shadowing itself. The seed's exp(-0.00005 t^3) fog is
+The tracer settings are those of ``mitsdf.TracerSettings``. Lights are Mitsuba's own emitters read through ``sample_direction`` (``directional``, ``point``,
+``spot``, ``area`` on native shapes, ...); environment emitters are the background instead.
+Native occluders cast hard shadows. The shadow ray leaves the surface offset along the normal
+by ten hit tolerances, which keeps the receiver from shadowing itself, and is aimed at the
+light's sample from there; it stops short of the light's own surface. The seed's exp(-0.00005 t^3) fog is
 ``fog_density`` = 5e-5 with ``fog_color`` black.
 
 .. code-block:: xml
@@ -40,15 +45,16 @@ from dataclasses import fields
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf.props import ParameterError, fail, read_float, read_rgb, read_string, reject_unknown
-from mitsdf.query import intersect_with_stats, sdf_shapes
-from mitsdf.tracer import TracerSettings, hit_tolerance
+from mitsdf import query
+from mitsdf.props import fail, read_float, read_rgb, read_string, reject_unknown
+from mitsdf.tracer import SettingError, TracerSettings, hit_tolerance
 
 PLUGIN = "sdf_phong"
 SHADOWS = ("none", "hard", "soft")
 AOVS = {"depth": ["depth.T"], "normal": ["normal.X", "normal.Y", "normal.Z"],
         "steps": ["steps.N"]}
 SHADOW_OFFSET = 10.0  # in hit tolerances
+SHADOW_EPSILON = 1e-4  # a shadow ray stops this fraction short of the light, as Mitsuba's do
 
 
 def read_tracer_settings(props):
@@ -72,8 +78,8 @@ def read_tracer_settings(props):
         values[f.name] = value
     try:
         return TracerSettings(**values)
-    except ValueError as e:
-        raise ParameterError(f"{PLUGIN}: {e}".replace("mitsdf tracer: setting", "parameter")) from None
+    except SettingError as e:
+        fail(PLUGIN, e.setting, e.why)
 
 
 def read_int(props, name, default, minimum):
@@ -86,6 +92,9 @@ def read_int(props, name, default, minimum):
 
 
 class SDFPhong(mi.SamplingIntegrator):
+    # The module docstring is the plugin's reference; help() on the class shows it too.
+    __doc__ = __doc__
+
     def __init__(self, props):
         super().__init__(props)
         self.ambient = read_rgb(props, PLUGIN, "ambient", 0.05)
@@ -130,24 +139,24 @@ class SDFPhong(mi.SamplingIntegrator):
             return mi.Float(1.0)
         n = dr.select(dr.dot(si.n, ds.d) >= 0, si.n, -si.n)
         offset = SHADOW_OFFSET * hit_tolerance(si.t, dr.norm(si.p), self.settings)
-        ray = mi.Ray3f(dr.fma(n, offset, si.p), ds.d, si.time, si.wavelengths)
-        ray.maxt = dr.select(dr.isfinite(ds.dist), ds.dist * (1.0 - 1e-4) - offset, dr.inf)
-        factor = dr.select(scene.ray_test(ray, active), 0.0, 1.0)   # native occluders: hard
-        for shape in sdf_shapes(scene):
-            live = active & (factor > 0)
-            if self.shadows == "hard":
-                res = shape.trace(ray, self.settings, ray.maxt, live)
-                factor = dr.select(res.hit, 0.0, factor)
-            else:
-                f, _ = shape.soft_shadow(ray, ray.maxt, self.shadow_k, self.shadow_max_steps,
-                                         self.settings, live)
-                factor = dr.minimum(factor, f)
-        return factor
+        o = dr.fma(n, offset, si.p)
+        # Aim from the pushed-out origin itself: the direction and length of ds belong to the
+        # unpushed point, and a slanted ray keeping them would end on (or past) the light's
+        # own surface, which then shadows it.
+        finite = dr.isfinite(ds.dist)
+        to_light = ds.p - o
+        dist = dr.norm(to_light)
+        ray = mi.Ray3f(o, dr.select(finite, to_light / dist, ds.d), si.time, si.wavelengths)
+        ray.maxt = dr.select(finite, dist * (1.0 - SHADOW_EPSILON), dr.inf)
+        if self.shadows == "hard":
+            return dr.select(query.ray_test(scene, ray, active, self.settings), 0.0, 1.0)
+        return query.soft_shadow(scene, ray, self.shadow_k, self.shadow_max_steps, active,
+                                 self.settings)
 
     # ---- SamplingIntegrator ----------------------------------------------------------------
     def sample(self, scene, sampler, ray, medium=None, active=True):
         ray = mi.Ray3f(ray)
-        si, steps = intersect_with_stats(scene, ray, active, self.settings)
+        si, steps = query.intersect_with_stats(scene, ray, active, self.settings)
         hit = si.is_valid()
         bsdf = si.bsdf(ray)
         ctx = mi.BSDFContext()

@@ -28,25 +28,30 @@ from mitsdf.props import fail
 
 
 class SDFPlane(SDFShape):
+    # The module docstring is the plugin's reference; help() on the class shows it too.
+    __doc__ = __doc__
+
     PARAMS = (Param("normal", "vector", [0.0, 1.0, 0.0]), Param("offset", "float", 0.0))
 
     def validate(self, values):
         if math.sqrt(sum(v * v for v in values["normal"])) == 0.0:
             fail(self.plugin, "normal", "must not be the zero vector")
 
-    def distance(self, q):
-        n = self.kp["normal"]
+    @staticmethod
+    def distance(q, params):
+        n = params["normal"]
         inv_norm = dr.rsqrt(dr.squared_norm(n))
-        return primitives.plane(q, n * inv_norm, self.kp["offset"] * inv_norm)
+        return primitives.plane(q, n * inv_norm, params["offset"] * inv_norm)
 
-    def local_bounds(self):
-        n = self.values["normal"]
+    def local_bounds(self, values):
+        n = values["normal"]
         norm = math.sqrt(sum(v * v for v in n))
-        return "slab", [v / norm for v in n], self.values["offset"] / norm
+        return "slab", [v / norm for v in n], values["offset"] / norm
 
-    def exact_intersection(self, o, d):
-        n = self.kp["normal"]
-        return (self.kp["offset"] - dr.dot(n, o)) / dr.dot(n, d)
+    @staticmethod
+    def exact_intersection(o, d, params):
+        n = params["normal"]
+        return (params["offset"] - dr.dot(n, o)) / dr.dot(n, d)
 
 
 mi.register_shape("sdf_plane", SDFPlane)

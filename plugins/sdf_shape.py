@@ -2,40 +2,45 @@
 
 Mitsuba 3.9.1 cannot subclass ``mi.Shape`` from Python, so an SDF shape is a ``mi.Mesh``
 *carrier*: eight vertices at its world bounding-box corners and one degenerate face, which give
-a correct ``scene.bbox()`` and are never hit. It carries the distance function, its bounds,
-its Lipschitz bound and its BSDF; ``mitsdf.ray_intersect`` calls ``trace`` and ``interaction``,
-shaped like a real shape's ``ray_intersect_preliminary`` and ``compute_surface_interaction``.
+a correct ``scene.bbox()`` and are never hit. The class reads and validates its properties,
+exposes them to ``mi.traverse``, builds the carrier and, on every edit, a new
+``mitsdf.shape_record.ShapeRecord`` (what its kernels read). Its ``ray_intersect_preliminary``
+and ``compute_surface_interaction`` have the meaning of a real ``mi.Shape``'s; they call the
+kernel layer (``mitsdf.shape_trace``), as ``mitsdf.ray_intersect`` does for a whole scene.
 
 Parameters common to every SDF shape (the primitive's own are in its plugin's docstring):
 
-================ ========= =========================================================
-``center``       point     centre of the primitive in its object frame (0 0 0)
-``to_world``     transform object-to-world (identity); any invertible affine map
-``bsdf``         nested    surface material (diffuse)
-``distort_alpha`` float    frequency alpha of the seed's sin/cos distortion (0)
-``distort_beta`` float     amplitude beta (0: distortion off)
-``distort_axes`` string    the axes the distortion is added to, a non-empty subset of "xyz"
-``remap_gamma``, ``remap_delta``, ``remap_epsilon`` float  the seed's remap, applied after the
-                 distortion on the same axes; off unless all three are given
-================ ========= =========================================================
+=================== ========= ======================================================
+``center``          point     centre of the primitive in its object frame (0 0 0)
+``to_world``        transform object-to-world (identity); any invertible affine map
+``bsdf``            nested    surface material (diffuse)
+``distort_alpha``   float     frequency alpha of the seed's sin/cos distortion (0)
+``distort_beta``    float     amplitude beta (0: distortion off)
+``distort_axes``    string    the axes the distortion is added to, a non-empty subset of
+                              "xyz" ("xyz")
+``remap_gamma``     float     the seed's remap, applied after the distortion on the same
+``remap_delta``     float     axes; off unless all three are given
+``remap_epsilon``   float
+=================== ========= ======================================================
 
-The distortion and remap act on q = (inverse of to_world)(p) - center.
+The distortion and remap act on q = (inverse of to_world)(p) - center. Refused at load, with a
+message naming the plugin and the part: a nested ``area`` emitter (an SDF shape cannot be
+sampled as a light), ``flip_normals``, and interior or exterior media (no mitsdf integrator
+renders them).
 """
-
-import math
 
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf import bounds as bounds_mod
-from mitsdf.domain import DomainMap
-from mitsdf.props import (check_finite, check_value, fail, read_float, read_string,
-                          read_transform, read_vector, reject_unknown)
-from mitsdf.shadow import soft_shadow
-from mitsdf.tracer import TraceResult, sphere_trace
+from mitsdf.domain import Distortion
+from mitsdf.props import (ParameterError, check_finite, check_value, fail, read_float,
+                          read_string, read_transform, read_vector, reject_unknown)
+from mitsdf.query import sdf_interaction
+from mitsdf.shape_record import make_record
+from mitsdf.tracer import TracerSettings
+from mitsdf import shape_trace
 
-BOUNDS_PAD = 1e-3  # relative padding of the bounding box
 COMMON = ("center", "to_world", "bsdf", "distort_alpha", "distort_beta", "distort_axes",
           "remap_gamma", "remap_delta", "remap_epsilon")
 REMAP = ("remap_gamma", "remap_delta", "remap_epsilon")
@@ -46,34 +51,40 @@ class Param:
 
     def __init__(self, name, kind, default, positive=False):
         self.name, self.kind, self.default, self.positive = name, kind, default, positive
+        self.type = mi.Float if kind == "float" else mi.Vector3f
 
     def read(self, props, plugin):
         reader = read_float if self.kind == "float" else read_vector
         return reader(props, plugin, self.name, self.default, self.positive)
 
-    def opaque(self, value):
-        return dr.opaque(mi.Float if self.kind == "float" else mi.Vector3f, value)
-
 
 def _scalars(value):
-    """A Python float or list of floats from a Dr.Jit value (one lane)."""
+    """A Python float or list of floats from a traversable value (one lane)."""
     if isinstance(value, mi.Float):
         return float(value[0])
+    if isinstance(value, mi.Transform4f):
+        return [[float(value.matrix[i][j][0]) for j in range(4)] for i in range(4)]
     return [float(value.x[0]), float(value.y[0]), float(value.z[0])]
 
 
 class SDFShape(mi.Mesh):
+    """Base class of the SDF shape plugins: a primitive subclass sets ``PARAMS`` and provides
+    ``distance``, ``local_bounds`` and optionally ``exact_intersection`` and ``validate``."""
+
     PARAMS = ()   # the primitive's parameters (tuple of Param)
 
     # ---- what a primitive provides ---------------------------------------------------------
-    def distance(self, q):
+    @staticmethod
+    def distance(q, params):
         """Signed distance (exact or bound, 1-Lipschitz) in the primitive's frame."""
         raise NotImplementedError
 
-    def local_bounds(self):
+    def local_bounds(self, values):
         """("box", lo, hi) or ("slab", unit normal, offset): where the surface lies, in the
         primitive's frame, as Python floats."""
         raise NotImplementedError
+
+    exact_intersection = None   # optional exact(o, d, params) -> t for the undistorted shape
 
     def validate(self, values):
         """Checks between parameters (each is already finite, and > 0 where declared)."""
@@ -82,32 +93,50 @@ class SDFShape(mi.Mesh):
     def __init__(self, props):
         plugin = props.plugin_name()
         self.plugin = plugin
-        self.values = {p.name: p.read(props, plugin) for p in self.PARAMS}
-        self.validate(self.values)
-        # The traversable values; the kernel reads its own copies, made by _update.
-        self.params = {p.name: p.opaque(self.values[p.name]) for p in self.PARAMS}
-        self.center = dr.opaque(mi.Point3f, read_vector(props, plugin, "center", [0, 0, 0]))
-
-        self.to_world = read_transform(props, plugin)
-
+        if "flip_normals" in props:
+            fail(plugin, "flip_normals", "is not supported by SDF shapes (the normal always "
+                 "points out of the solid)")
+        values = {p.name: p.read(props, plugin) for p in self.PARAMS}
+        self.validate(values)
+        values["center"] = read_vector(props, plugin, "center", [0, 0, 0])
         alpha = read_float(props, plugin, "distort_alpha", 0.0)
         beta = read_float(props, plugin, "distort_beta", 0.0)
-        axes = read_string(props, plugin, "distort_axes", "xyz")
+        self.axes = read_string(props, plugin, "distort_axes", "xyz")
         given = [k for k in REMAP if k in props]
         if given and len(given) != 3:
             missing = [k for k in REMAP if k not in given]
             fail(plugin, missing[0], f"is missing: the remap needs all of {', '.join(REMAP)}")
         remap = tuple(read_float(props, plugin, k, 0.0) for k in REMAP) if given else None
-        self._check_domain(alpha, beta, axes, remap)
-        self.domain = DomainMap(alpha, beta, axes, remap)
+        self._check_domain(alpha, beta, self.axes, remap)
+        values.update(distort_alpha=alpha, distort_beta=beta)
+        if remap is not None:
+            values.update(zip(REMAP, remap))
+
+        # The traversable parameters, edited in place by mi.traverse; the kernels read the
+        # record made from them by _update.
+        self.params = {p.name: p.type(values[p.name]) for p in self.PARAMS}
+        self.params["center"] = mi.Point3f(values["center"])
+        self.params["to_world"] = read_transform(props, plugin)
+        for k in ("distort_alpha", "distort_beta") + (REMAP if remap is not None else ()):
+            self.params[k] = mi.Float(values[k])
 
         super().__init__(plugin, 8, 1, props)
+        self._refuse_unsupported()
         # The XML loader merges meshes that share a BSDF into one plain mesh, which would
         # drop the carrier; a mesh attribute exempts it from merging.
         self.add_attribute("face_mitsdf_carrier", 1, [1.0])
         reject_unknown(props, plugin, [p.name for p in self.PARAMS] + list(COMMON))
         self._carrier_view = False
+        self._applied = None
         self._update()
+
+    def _refuse_unsupported(self):
+        if self.emitter() is not None:
+            fail(self.plugin, "emitter", "(a nested area emitter) is not supported: an SDF "
+                 "shape cannot be sampled as a light; use a native shape for the light")
+        if self.interior_medium() is not None or self.exterior_medium() is not None:
+            fail(self.plugin, "interior/exterior medium", "is not supported: no mitsdf "
+                 "integrator renders participating media")
 
     def _check_domain(self, alpha, beta, axes, remap):
         plugin = self.plugin
@@ -125,56 +154,35 @@ class SDFShape(mi.Mesh):
                 fail(plugin, "remap_epsilon", f"must differ from remap_delta (both {delta})")
 
     # ---- derived state, recomputed on every edit ------------------------------------------
-    def _update(self):
-        """Every value a kernel reads, re-made from the traversable ones in one fixed order:
-        Dr.Jit orders a kernel's inputs by creation, so a different order would compile a new
-        kernel for an edit that changed only values."""
-        matrix = [[float(self.to_world.matrix[i][j][0]) for j in range(4)] for i in range(4)]
-        check_finite(self.plugin, "to_world", [v for row in matrix for v in row])
-        det = _det3([row[:3] for row in matrix])
-        if not abs(det) > 1e-30:
-            fail(self.plugin, "to_world", "must be invertible")
-        self.domain.refresh()
-        self.kp = {p.name: p.opaque(self.values[p.name]) for p in self.PARAMS}
-        self.k_center = dr.opaque(mi.Point3f, _scalars(self.center))
-        m = np.array(matrix, dtype=np.float64)
-        self.k_to_world = mi.Transform4f(m.astype(np.float32))
-        self.k_to_local = mi.Transform4f(np.linalg.inv(m).astype(np.float32))
-        dr.make_opaque(self.k_to_world, self.k_to_local)
-        self.lipschitz = self.domain.lipschitz()
-        self._inv_lipschitz = dr.opaque(mi.Float, 1.0 / self.lipschitz)
-        self._set_bounds(matrix)
+    def _values(self):
+        """The traversable parameters as Python floats, checked one by one."""
+        values = {}
+        for p in self.PARAMS:
+            values[p.name] = check_value(self.plugin, p.name, _scalars(self.params[p.name]),
+                                         p.positive)
+        for name, value in self.params.items():
+            if name not in values:
+                values[name] = _scalars(value)
+        return values
 
-    def _set_bounds(self, matrix):
-        """Clipping bounds in the centred local frame; the carrier's box in world space."""
-        kind, *data = self.local_bounds()
-        c = _scalars(self.center)
-        if kind == "box":
-            lo, hi = self.domain.preimage_box(*data)
-            # Pad so that a ray enters the bounds clearly outside a surface that touches them.
-            pad = BOUNDS_PAD * max(max(abs(v) for v in lo), max(abs(v) for v in hi))
-            lo, hi = [v - pad for v in lo], [v + pad for v in hi]
-            self.bound = ("box", dr.opaque(mi.Point3f, lo), dr.opaque(mi.Point3f, hi))
-            # Soft shadows see the shape from afar: outside a margin m its penumbra term
-            # k h / t >= k m / t is 1 for t <= k m, so this box is exact out to that distance.
-            m = 0.5 * math.sqrt(sum((b - a) ** 2 for a, b in zip(lo, hi)))
-            self.shadow_bound = ("box", dr.opaque(mi.Point3f, [v - m for v in lo]),
-                                 dr.opaque(mi.Point3f, [v + m for v in hi]))
-            corners = [[(hi if (k >> i) & 1 else lo)[i] + c[i] for i in range(3)] for k in range(8)]
-        else:
-            n, h = data
-            n, lo, hi = self.domain.preimage_slab(n, h, 0.0)
-            pad = BOUNDS_PAD * (abs(lo) + abs(hi)) + 1e-6
-            lo, hi = lo - pad, hi + pad
-            self.bound = ("slab", dr.opaque(mi.Vector3f, n), dr.opaque(mi.Float, lo),
-                          dr.opaque(mi.Float, hi))
-            self.shadow_bound = self.bound   # a plane casts no penumbra on rays that miss it
-            # An infinite plane has no finite box: the carrier marks its point nearest the centre.
-            mid = 0.5 * (lo + hi)
-            corners = [[ci + mid * ni for ci, ni in zip(c, n)]] * 8
-        world = [[sum(matrix[i][j] * p[j] for j in range(3)) + matrix[i][3] for i in range(3)]
-                 for p in corners]
-        self._set_carrier([v for p in world for v in p])
+    def _update(self):
+        values = self._values()
+        self.validate(values)
+        check_finite(self.plugin, "center", values["center"])
+        matrix = values["to_world"]
+        check_finite(self.plugin, "to_world", [v for row in matrix for v in row])
+        if not abs(_det3([row[:3] for row in matrix])) > 1e-30:
+            fail(self.plugin, "to_world", "must be invertible")
+        remap = tuple(values[k] for k in REMAP) if "remap_gamma" in values else None
+        self._check_domain(values["distort_alpha"], values["distort_beta"], self.axes, remap)
+        distortion = Distortion(values["distort_alpha"], values["distort_beta"], self.axes, remap)
+        spec = [(p.name, p.type, values[p.name]) for p in self.PARAMS]
+        self.record, corners = make_record(
+            self.plugin, type(self).distance, type(self).exact_intersection, spec,
+            self.local_bounds(values), values["center"], matrix, distortion)
+        self.lipschitz = distortion.lipschitz()
+        self._set_carrier([v for p in corners for v in p])
+        self._applied = values
 
     def _set_carrier(self, positions):
         self._carrier_view = True
@@ -190,96 +198,48 @@ class SDFShape(mi.Mesh):
     def traverse(self, cb):
         if self._carrier_view:
             return super().traverse(cb)
-        flags = mi.ParamFlags.NonDifferentiable
-        for p in self.PARAMS:
-            cb.put(p.name, self.params[p.name], flags)
-        cb.put("center", self.center, flags)
-        cb.put("to_world", self.to_world, flags)
-        cb.put("distort_alpha", self.domain._alpha, flags)
-        cb.put("distort_beta", self.domain._beta, flags)
-        if self.domain.remap is not None:
-            for k, v in zip(REMAP, self.domain._remap_values):
-                cb.put(k, v, flags)
+        for name, value in self.params.items():
+            cb.put(name, value, mi.ParamFlags.NonDifferentiable)
         cb.put("bsdf", self.bsdf(), mi.ParamFlags.Differentiable)
 
     def parameters_changed(self, keys=[]):
         if self._carrier_view:
             return super().parameters_changed(keys)
-        values = {p.name: check_value(self.plugin, p.name, _scalars(self.params[p.name]),
-                                      p.positive) for p in self.PARAMS}
-        self.validate(values)
-        self.values = values
-        check_finite(self.plugin, "center", _scalars(self.center))
-        alpha, beta, remap = self.domain.values()
-        self._check_domain(alpha, beta, self.domain.axes, remap)
-        self._update()
+        try:
+            self._update()
+        except ParameterError:
+            # A refused edit leaves every parameter as it was before it.
+            for name, value in self._applied.items():
+                current = self.params[name]
+                mi.set_property(current, type(current)(np.array(value, dtype=np.float32)
+                                                       if isinstance(value, list) else value))
+            raise
 
-    # ---- the shape interface used by mitsdf.ray_intersect ---------------------------------
-    def local_distance(self, q):
-        """Distance bound at q, the local point relative to ``center``."""
-        return self.distance(self.domain.apply(q))
+    # ---- the interface of a Mitsuba shape --------------------------------------------------
+    def ray_intersect_preliminary(self, ray, active=True, settings=None):
+        """The nearest hit as a ``mi.PreliminaryIntersection3f`` (t detached; no side
+        effects). ``settings``: ``mitsdf.TracerSettings`` (default: the defaults)."""
+        settings = TracerSettings.make(settings)
+        res = shape_trace.trace(self.record, ray, settings, ray.maxt, active)
+        pi = dr.zeros(mi.PreliminaryIntersection3f)
+        pi.t = res.t
+        pi.valid = res.hit
+        pi.shape = dr.select(res.hit, mi.ShapePtr(self), mi.ShapePtr(None))
+        return pi
 
-    def local_ray(self, ray):
-        """The ray in the centred local frame, where tracing keeps the most float precision."""
-        return self.k_to_local @ ray.o - self.k_center, self.k_to_local @ ray.d
-
-    def trace(self, ray, settings, tmax, active=True):
-        """Nearest hit of ``ray`` in (0, tmax]; ``TraceResult`` with t in world units."""
-        o, d = self.local_ray(ray)
-        exact = self.exact_intersection(o, d) if self.domain.identity else None
-        if exact is not None:
-            t = exact
-            hit = mi.Bool(active) & (t >= 0) & (t <= tmax) & dr.isfinite(t)
-            zero = mi.UInt32(0)
-            return TraceResult(dr.select(hit, t, dr.inf), hit, zero, mi.Bool(False))
-        t0, t1 = _clip(self.bound, o, d)
-        step_scale = self._inv_lipschitz / (dr.norm(d) * settings.lipschitz_scale)
-        return sphere_trace(self.local_distance, o, d, t0, dr.minimum(t1, tmax), step_scale,
-                            settings, active)
-
-    def soft_shadow(self, ray, tmax, k, max_steps, settings, active=True):
-        """Penumbra factor in [0, 1] (0: blocked) of this shape along a shadow ray."""
-        o, d = self.local_ray(ray)
-        t0, t1 = _clip(self.shadow_bound, o, d)
-        step_scale = self._inv_lipschitz / (dr.norm(d) * settings.lipschitz_scale)
-        return soft_shadow(self.local_distance, o, d, t0, dr.minimum(t1, tmax), step_scale, k,
-                           max_steps, settings, active)
-
-    def exact_intersection(self, o, d):
-        """A closed form, where the undistorted primitive has one worth using (else None)."""
-        return None
-
-    def normal(self, ray, t, settings=None):
-        """Unit world normal at o + t d, pointing out of the solid: the exact gradient by AD,
-        or central differences when ``settings.normals == "fd"`` (measured in the benchmark)."""
-        o, d = self.local_ray(ray)
-        q = dr.detach(dr.fma(d, t, o))
-        if settings is not None and settings.normals == "fd":
-            h = settings.fd_step
-            g = mi.Vector3f([self.local_distance(q + h * e) - self.local_distance(q - h * e)
-                             for e in (mi.Vector3f(1, 0, 0), mi.Vector3f(0, 1, 0),
-                                       mi.Vector3f(0, 0, 1))])
-        else:
-            with dr.resume_grad():
-                dr.enable_grad(q)
-                f = self.local_distance(q)
-                dr.backward_from(f)
-                g = dr.detach(dr.grad(q))
-        return dr.normalize(mi.Vector3f(self.k_to_world @ mi.Normal3f(g)))
+    def compute_surface_interaction(self, ray, pi, ray_flags=mi.RayFlags.All, active=True,
+                                    settings=None):
+        """The ``mi.SurfaceInteraction3f`` of a preliminary hit of this shape."""
+        return sdf_interaction(self, ray, pi.t, pi.is_valid() & active, settings)
 
     def to_string(self):
-        vals = ", ".join(f"{k}={v}" for k, v in self.values.items())
-        d = self.domain
+        values = self._applied
+        vals = ", ".join(f"{p.name}={values[p.name]}" for p in self.PARAMS)
+        d = self.record.distortion
         extra = f", distort(alpha={d.alpha}, beta={d.beta}, axes={d.axes!r})" if d.distorted else ""
         if d.remap is not None:
             extra += f", remap(gamma, delta, epsilon={d.remap})"
-        return f"{type(self).__name__}[{vals}, center={_scalars(self.center)}{extra}]"
-
-
-def _clip(bound, o, d):
-    if bound[0] == "box":
-        return bounds_mod.clip_box(o, d, bound[1], bound[2])
-    return bounds_mod.clip_slab(o, d, *bound[1:])
+        return f"{type(self).__name__}[{vals}, center={values['center']}{extra}]"
 
 
 def _det3(a):

@@ -23,13 +23,17 @@ from mitsdf.plugins.sdf_shape import Param, SDFShape
 
 
 class SDFSphere(SDFShape):
+    # The module docstring is the plugin's reference; help() on the class shows it too.
+    __doc__ = __doc__
+
     PARAMS = (Param("radius", "float", 1.0, positive=True),)
 
-    def distance(self, q):
-        return primitives.sphere(q, self.kp["radius"])
+    @staticmethod
+    def distance(q, params):
+        return primitives.sphere(q, params["radius"])
 
-    def local_bounds(self):
-        r = self.values["radius"]
+    def local_bounds(self, values):
+        r = values["radius"]
         return "box", [-r] * 3, [r] * 3
 
 

@@ -23,14 +23,18 @@ from mitsdf.plugins.sdf_shape import Param, SDFShape
 
 
 class SDFTorus(SDFShape):
+    # The module docstring is the plugin's reference; help() on the class shows it too.
+    __doc__ = __doc__
+
     PARAMS = (Param("major_radius", "float", 1.0, positive=True),
               Param("minor_radius", "float", 0.25, positive=True))
 
-    def distance(self, q):
-        return primitives.torus(q, self.kp["major_radius"], self.kp["minor_radius"])
+    @staticmethod
+    def distance(q, params):
+        return primitives.torus(q, params["major_radius"], params["minor_radius"])
 
-    def local_bounds(self):
-        R, r = self.values["major_radius"], self.values["minor_radius"]
+    def local_bounds(self, values):
+        R, r = values["major_radius"], values["minor_radius"]
         return "box", [-(R + r), -r, -(R + r)], [R + r, r, R + r]
 
 

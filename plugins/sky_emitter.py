@@ -29,6 +29,9 @@ FAR = 1e5
 
 
 class ProceduralSky(mi.Emitter):
+    # The module docstring is the plugin's reference; help() on the class shows it too.
+    __doc__ = __doc__
+
     PLUGIN = ""
     COLORS = {}        # name -> default rgb
     FLOATS = {}        # name -> (default, must be positive)

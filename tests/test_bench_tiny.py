@@ -1,21 +1,45 @@
-"""The benchmark is not a timed test: this only proves `mitsdf bench --tiny` still runs and
-writes its report."""
+"""The benchmark is not a timed test: this only proves `mitsdf bench --tiny --out DIR` still
+runs, in process, and writes its report and results there (and nothing else)."""
 
 import json
-import os
-import subprocess
-import sys
+from importlib.resources import files
+from pathlib import Path
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from mitsdf.cli import main
+from mitsdf_studies.bench import TARGETS
+
+REPO = Path(__file__).resolve().parent.parent
 
 
-def test01_bench_tiny_writes_the_report(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "mitsdf.cli", "bench", "--tiny", "--out",
-                        str(tmp_path)], capture_output=True, text=True, timeout=900, cwd=ROOT)
-    assert r.returncode == 0, r.stderr[-2000:]
-    report = (tmp_path / "README.md").read_text()
-    assert "## Targets" in report and "## Peers" in report and "## Sweeps" in report
-    results = json.loads((tmp_path / "results.json").read_text())
+def test01_bench_tiny_writes_the_report(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    work = tmp_path / "cwd"
+    work.mkdir()
+    monkeypatch.chdir(work)          # outputs go where told, not to the working directory
+    assert main(["bench", "--tiny", "--out", str(out)]) == 0
+    assert not any(work.iterdir())
+    report = (out / "README.md").read_text()
+    for heading in ("# mitsdf: speed against accuracy", "## Targets", "## Peers",
+                    "## Compilation", "## Threads", "## Where the full scene's time goes",
+                    "## Sweeps", "## Reading"):
+        assert heading in report
+    results = json.loads((out / "results.json").read_text())
+    assert set(results) >= {"meta", "compile", "workloads", "peers", "threads", "profile",
+                            "targets"}
+    assert results["meta"]["tiny"] is True
+    assert set(results["workloads"]) == {"sphere:sdf", "full scene", "grazing plane (distorted)"}
     for rows in results["workloads"].values():
-        assert all(row["finite"] for row in rows)
+        assert rows[0]["label"] == "default" and all(row["finite"] for row in rows)
     assert set(results["peers"]) == {"analytic", "sdf", "grid64", "grid128", "numpy"}
+    assert list(results["targets"]) == [name for name, _, _ in TARGETS]
+    assert all(set(t) == {"op", "limit", "value", "met"} for t in results["targets"].values())
+    assert sorted(p.name for p in out.iterdir()) == sorted(["README.md", "results.json"]
+                                                          + results["plots"])
+
+
+def test02_the_bench_scene_is_the_showcase():
+    """The bench ships its own copy of the showcase (it must run from any install): it is the
+    gallery's scene, byte for byte."""
+    shipped = files("mitsdf_studies") / "scenes"
+    for name in ("showcase.xml", "include/stage.xml"):
+        assert (shipped / name).read_text() == (REPO / "scenes" / name).read_text(), name

@@ -5,8 +5,9 @@ import pytest
 
 import mitsuba as mi
 
-import reference as ref
-from reference import angle, clear_rays, mitsdf_hits, rays_at
+from mitsdf_studies import reference as ref
+from mitsdf_studies.rays import mitsdf_hits
+from mitsdf_studies.reference import angle, clear_rays, rays_at
 
 N_RAYS = 10000
 

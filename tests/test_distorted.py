@@ -12,7 +12,8 @@ import pytest
 
 import mitsuba as mi
 
-import reference as ref
+from mitsdf_studies import reference as ref
+from mitsdf_studies.rays import mitsdf_hits
 
 N_RAYS = 4000
 SEED_SETS = {  # the seed's gallery: (alpha, beta, remap)
@@ -72,7 +73,7 @@ def test01_distorted_matches_dense_reference(rng, prim, params, axes):
     clear = ref.clear_rays(lambda p: F(p) / L, o, d, t_ref, t_end=t_hi.max(), h=2 * h,
                            t_start=t_lo.min())
 
-    t, n = ref.mitsdf_hits(scene, o, d)
+    t, n = mitsdf_hits(scene, o, d)
     hit_ref, hit = np.isfinite(t_ref), np.isfinite(t)
     assert clear.mean() > 0.5 and 0.05 < hit_ref[clear].mean() < 0.95
     disagree = (hit != hit_ref) & clear

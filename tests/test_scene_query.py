@@ -7,7 +7,8 @@ import drjit as dr
 import mitsuba as mi
 
 import mitsdf
-import reference as ref
+from mitsdf_studies import reference as ref
+from mitsdf_studies.rays import mitsuba_hits, to_mi_ray
 
 T = mi.ScalarTransform4f
 
@@ -40,7 +41,7 @@ def separate_t(o, d):
         "native_rect": {"type": "rectangle", "to_world": T().translate([0, 0, -2.5]).scale(3)},
         "native_mesh": {"type": "cube", "to_world": T().translate([0, 2.2, 0]).scale(0.5)},
     })
-    ts["native"] = ref.mitsuba_hits(natives, o, d)[0]
+    ts["native"] = mitsuba_hits(natives, o, d)[0]
     names = list(ts)
     stack = np.stack([ts[k] for k in names], 1)
     return stack.min(1), np.array(names)[stack.argmin(1)], stack
@@ -49,7 +50,7 @@ def separate_t(o, d):
 def test01_nearest_of_either_kind(rng):
     o, d = ref.rays_at(rng, 20000, np.zeros(3), 3.5, 9.0)
     scene = mixed_scene()
-    si = mitsdf.ray_intersect(scene, ref.to_mi_ray(o, d))
+    si = mitsdf.ray_intersect(scene, to_mi_ray(o, d))
     t = np.array(dr.select(si.is_valid(), si.t, dr.inf), dtype=np.float64)
     t_ref, winner, stack = separate_t(o, d)
 

@@ -5,7 +5,8 @@ import pytest
 
 import mitsuba as mi
 
-from reference import angle, mitsdf_hits, mitsuba_hits, rays_at
+from mitsdf_studies.rays import mitsdf_hits, mitsuba_hits
+from mitsdf_studies.reference import angle, rays_at
 
 N_RAYS = 20000
 

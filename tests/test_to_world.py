@@ -5,7 +5,8 @@ import pytest
 
 import mitsuba as mi
 
-import reference as ref
+from mitsdf_studies import reference as ref
+from mitsdf_studies.rays import mitsdf_hits
 
 T = mi.ScalarTransform4f
 SHAPES = {
@@ -41,8 +42,8 @@ def test01_to_world_equals_inverse_transformed_rays(rng, name, xf):
     o_w = o_l @ M[:3, :3].T + M[:3, 3]
     d_w = d_l @ M[:3, :3].T
     scale = np.linalg.norm(d_w, axis=1)
-    t_w, n_w = ref.mitsdf_hits(world, o_w, d_w / scale[:, None])
-    t_l, n_l = ref.mitsdf_hits(local, o_l, d_l)
+    t_w, n_w = mitsdf_hits(world, o_w, d_w / scale[:, None])
+    t_l, n_l = mitsdf_hits(local, o_l, d_l)
 
     hit_w, hit_l = np.isfinite(t_w), np.isfinite(t_l)
     assert hit_l.mean() > 0.2

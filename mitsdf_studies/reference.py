@@ -1,37 +1,12 @@
-"""Float64 references that share no code with mitsdf: closed-form ray intersections, a dense
-root-finding marcher, and helpers to run mitsdf on NumPy rays.
+"""The float64 references of the tests and the studies: closed-form ray intersections, a
+dense root-finding marcher, the distortion written out on its own, and ray sets. NumPy only:
+nothing here imports mitsdf, Mitsuba or Dr.Jit (running mitsdf on these rays is
+``mitsdf_studies.rays``).
 
 Every ray here is o + t d with |d| = 1; arrays are (N, 3). A miss is t = inf.
 """
 
 import numpy as np
-
-import drjit as dr
-import mitsuba as mi
-
-import mitsdf
-
-
-# ---- running the code under test ------------------------------------------------------------
-
-def to_mi_ray(o, d):
-    return mi.Ray3f(mi.Point3f(*[o[:, i].astype(np.float32) for i in range(3)]),
-                    mi.Vector3f(*[d[:, i].astype(np.float32) for i in range(3)]))
-
-
-def mitsdf_hits(scene, o, d, **settings):
-    """(t, n) from mitsdf.ray_intersect as float64 arrays; t = inf on a miss."""
-    si = mitsdf.ray_intersect(scene, to_mi_ray(o, d), **settings)
-    t = np.array(dr.select(si.is_valid(), si.t, dr.inf), dtype=np.float64)
-    n = np.stack([np.array(c, dtype=np.float64) for c in (si.n.x, si.n.y, si.n.z)], 1)
-    return t, n
-
-
-def mitsuba_hits(scene, o, d):
-    si = scene.ray_intersect(to_mi_ray(o, d))
-    t = np.array(dr.select(si.is_valid(), si.t, dr.inf), dtype=np.float64)
-    n = np.stack([np.array(c, dtype=np.float64) for c in (si.n.x, si.n.y, si.n.z)], 1)
-    return t, n
 
 
 # ---- ray sets -----------------------------------------------------------------------------
@@ -78,6 +53,15 @@ def clear_rays(sdf, o, d, t_ref, t_end, h, rel=1e-3, chunk=2000, t_start=0.0):
         deep = np.any((ts >= tr) & (f < -(rel * tr + h / 2)), axis=1)
         clear[sl] = np.where(hit, ~graze & deep, miss_clear)
     return clear
+
+
+def sphere_clear(o, d, c, r, rel=1e-3):
+    """Rays whose closest approach to the sphere's centre is farther than rel * t from its
+    surface: clear hits or clear misses, judged in closed form."""
+    oc = c - o
+    tc = np.maximum(np.sum(oc * d, 1), 1e-12)
+    gap = np.abs(np.linalg.norm(oc - tc[:, None] * d, axis=1) - r)
+    return gap > rel * tc
 
 
 def angle(a, b):
@@ -156,10 +140,13 @@ def plane_t(o, d, n, offset):
 
 # ---- dense float64 marching of a distorted primitive --------------------------------------
 
-def march_first_root(F, o, d, tmin, tmax, h, chunk=4000):
+def march_first_root(F, o, d, tmin, tmax, h, samples=8_000_000):
     """First sign change of F(o + t d) from + to - on [tmin, tmax], sampled every h, then
-    bisected to float64 precision. Returns t (inf: none) and the minimum sampled F / t."""
+    bisected to float64 precision. Returns t (inf: none) and the minimum sampled F / t.
+    Rays go in chunks of about ``samples`` samples (memory only: results do not depend on it)."""
     n = len(o)
+    tmin, tmax = np.broadcast_to(tmin, n), np.broadcast_to(tmax, n)
+    chunk = max(1, int(samples // (np.ceil((tmax - tmin).max() / h) + 1))) if n else 1
     t_hit = np.full(n, np.inf)
     min_rel = np.full(n, np.inf)
     for s in range(0, n, chunk):

@@ -1,5 +1,6 @@
-"""``mitsdf bench``: the speed/accuracy study. Writes docs/bench/README.md, results.json and
-plots. Benchmarks are not tests: CI runs ``--tiny`` only to prove the study still runs.
+"""``mitsdf bench --out DIR``: the speed/accuracy study. Writes DIR/README.md, results.json
+and, with matplotlib, pareto.png (docs/bench in the repository), and nothing else.
+Benchmarks are not tests: CI runs ``--tiny`` only to prove the study still runs.
 
 Method: every time is the median of several renders in this process after a warm-up render
 (kernels compiled), ratios are taken between workloads timed in the same run. Accuracy is
@@ -7,23 +8,30 @@ measured on the primary rays through pixel centres, against float64 closed forms
 exists (sphere, plane) and otherwise against a high-accuracy mitsdf run (noted as such).
 """
 
+import dataclasses
 import json
 import os
 import platform
+import re
 import statistics
 import subprocess
+import sys
 import time
+from importlib.resources import as_file, files
 
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
 import mitsdf
-from mitsdf.extremes import sphere_clear, sphere_t
-from mitsdf.numpy_rays import hits
 from mitsdf.tracer import TracerSettings
+from mitsdf_studies.bench_report import write_report
+from mitsdf_studies.rays import hits_and_steps
+from mitsdf_studies.reference import plane_t, sphere_clear, sphere_t
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# The full scene is the gallery's showcase, shipped with this package (scenes/showcase.xml and
+# the stage it includes): the study runs from any install and any working directory.
+SCENES = files("mitsdf_studies") / "scenes"
 ACCURATE = dict(epsilon=1e-6, max_steps=4096, newton_steps=3)
 SPHERE_CAM = dict(origin=[0, 0.4, -4.0], target=[0, 0, 0], fov=40.0)
 LIGHT = dict(direction=[-0.4, -1.0, 0.6], irradiance=3.0)
@@ -67,9 +75,20 @@ def sphere_workload(kind, res):
     return Workload(f"sphere:{kind}", scene, dict(shadows="none"), reference="sphere")
 
 
+def showcase_xml():
+    return (SCENES / "showcase.xml").read_text()
+
+
+def load_showcase(xml, width, height):
+    """The showcase's XML text (or a variant of it), its include resolved in the package."""
+    with as_file(SCENES) as scenes:
+        stage = os.path.join(scenes, "include", "stage.xml")
+        return mi.load_string(xml.replace('"include/stage.xml"', f'"{stage}"'),
+                              width=str(width), height=str(height), spp="1")
+
+
 def full_scene_workload(width, height):
-    scene = mi.load_file(os.path.join(ROOT, "scenes", "showcase.xml"),
-                         width=str(width), height=str(height), spp="1")
+    scene = load_showcase(showcase_xml(), width, height)
     return Workload("full scene", scene, dict(shadows="soft", shadow_k=8.0, fog_density=2e-4,
                                               ambient=[0.08, 0.08, 0.1]), reference="accurate")
 
@@ -112,7 +131,7 @@ class Workload:
             elif self.reference == "plane":
                 self._ref = plane_hits(o, d)
             else:
-                self._ref = mitsdf_hits(self.scene, o, d, TracerSettings(**ACCURATE))
+                self._ref = accurate_hits(self.scene, o, d, TracerSettings(**ACCURATE))
         return self._ref
 
 
@@ -138,14 +157,13 @@ def sphere_hits(o, d):
 
 
 def plane_hits(o, d):
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = -o[:, 1] / d[:, 1]
-    t = np.where(t > 0, t, np.inf)
+    t = plane_t(o, d, [0.0, 1.0, 0.0], 0.0)
     return t, np.tile([0.0, 1.0, 0.0], (len(o), 1)), np.ones(len(o), bool)
 
 
-def mitsdf_hits(scene, o, d, settings):
-    t, n, _ = hits(scene, o, d, settings)
+def accurate_hits(scene, o, d, settings):
+    """mitsdf itself at high-accuracy settings: a convergence reference, every ray counted."""
+    t, n, _ = hits_and_steps(scene, o, d, settings)
     return t, n, np.ones(len(o), bool)
 
 
@@ -175,7 +193,7 @@ def measure(work, settings, runs, reference_image):
     steps = render(work.scene, work.integrator(settings, aovs="steps"))[:, :, -1]
     t_ref, n_ref, clear = work.reference_hits()
     o, d = work.rays
-    t, n, _ = mitsdf_hits(work.scene, o, d, settings)
+    t, n, _ = hits_and_steps(work.scene, o, d, settings)
     hit, hit_ref = np.isfinite(t), np.isfinite(t_ref)
     both = hit & hit_ref
     rel = np.abs(t[both] - t_ref[both]) / t_ref[both]
@@ -193,9 +211,12 @@ def measure(work, settings, runs, reference_image):
     return row
 
 
-def simd_efficiency(steps, width=16):
+SIMD_WIDTH = 16
+
+
+def simd_efficiency(steps, width=SIMD_WIDTH):
     """Mean steps over the packet's maximum, packets of ``width`` neighbouring pixels (the
-    LLVM backend's 16-wide AVX-512 lanes)."""
+    width of an AVX-512 packet of the LLVM backend)."""
     flat = steps.reshape(-1)
     flat = flat[: flat.size // width * width].reshape(-1, width)
     peak = flat.max(1)
@@ -203,34 +224,32 @@ def simd_efficiency(steps, width=16):
     return float(flat[busy].mean() / peak[busy].mean()) if busy.any() else 1.0
 
 
-def sweeps(tiny, pixel_angle):
-    """(group, label, overrides) of the study; --tiny keeps one point to prove the path."""
-    if tiny:
-        return [("max_steps", "max_steps=16", {"max_steps": 16})]
-    pts = [("max_steps", f"max_steps={m}", {"max_steps": m})
-           for m in ((16, 256) if tiny else (8, 16, 32, 64, 128, 256, 512))]
-    pts += [("epsilon", f"relative {e:g}", {"epsilon": e})
-            for e in ((1e-2, 1e-4) if tiny else (1e-2, 1e-3, 1e-4, 1e-5))]
+def sweeps(pixel_angle):
+    """(group, label, overrides) of the study."""
+    pts = [("max_steps", f"max_steps={m}", {"max_steps": m}) for m in (8, 16, 32, 64, 128, 256, 512)]
+    pts += [("epsilon", f"relative {e:g}", {"epsilon": e}) for e in (1e-2, 1e-3, 1e-4, 1e-5)]
     pts += [("epsilon", f"absolute {e:g}", {"epsilon": e, "epsilon_mode": "absolute"})
-            for e in ((1e-3,) if tiny else (1e-2, 1e-3, 1e-4))]
-    pts += [("epsilon", f"footprint x{f:g}", {"epsilon": f * pixel_angle})
-            for f in ((1.0,) if tiny else (0.25, 1.0, 4.0))]
+            for e in (1e-2, 1e-3, 1e-4)]
+    pts += [("epsilon", f"footprint x{f:g}", {"epsilon": f * pixel_angle}) for f in (0.25, 1.0, 4.0)]
     pts += [("relaxation", f"w={w:g}{'' if fb else ' no fallback'}",
              {"relaxation": w, "relaxation_fallback": fb})
-            for w in ((1.5,) if tiny else (1.2, 1.5, 1.8)) for fb in (True, False)]
+            for w in (1.2, 1.5, 1.8) for fb in (True, False)]
     pts += [("normals", "AD", {"normals": "ad"})]
-    pts += [("normals", f"FD h={h:g}", {"normals": "fd", "fd_step": h})
-            for h in ((1e-3,) if tiny else (1e-2, 1e-3, 1e-5))]
-    pts += [("newton", f"newton_steps={k}", {"newton_steps": k})
-            for k in ((0,) if tiny else (0, 1, 3))]
-    pts += [("lipschitz", f"L x{s:g}", {"lipschitz_scale": s})
-            for s in ((0.5,) if tiny else (0.3, 0.5, 0.75, 1.5))]
+    pts += [("normals", f"FD h={h:g}", {"normals": "fd", "fd_step": h}) for h in (1e-2, 1e-3, 1e-5)]
+    pts += [("newton", f"newton_steps={k}", {"newton_steps": k}) for k in (0, 1, 3)]
+    pts += [("lipschitz", f"L x{s:g}", {"lipschitz_scale": s}) for s in (0.3, 0.5, 0.75, 1.5)]
     return pts
+
+
+# --tiny: one point proves the path.
+TINY_SWEEPS = [("max_steps", "max_steps=16", {"max_steps": 16})]
 
 
 # ---- the study -------------------------------------------------------------------------------
 
-def run(tiny=False, out="docs/bench"):
+def run(out, tiny=False):
+    """The whole study; writes its report and results to the folder ``out`` only."""
+    start = time.perf_counter()
     mi.set_variant("llvm_ad_rgb")
     mitsdf.register()
     runs = 2 if tiny else 7
@@ -238,7 +257,8 @@ def run(tiny=False, out="docs/bench"):
     full = (128, 72) if tiny else (1280, 720)
     graze = (96, 54) if tiny else (640, 360)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
-    results = {"meta": meta(tiny), "workloads": {}, "peers": {}, "targets": {}}
+    results = {"meta": meta(tiny, out, runs=runs, sphere_res=res, full=full, graze=graze),
+               "workloads": {}, "peers": {}, "targets": {}}
     default = TracerSettings()
 
     # ---- compile time of the first frame, and recompiles on edits (full scene)
@@ -266,7 +286,7 @@ def run(tiny=False, out="docs/bench"):
     for work in works:
         ref_img = render(work.scene, work.integrator(TracerSettings(**ACCURATE)))
         rows = [dict(group="default", label="default", **measure(work, default, runs, ref_img))]
-        for group, label, over in sweeps(tiny, angle):
+        for group, label, over in TINY_SWEEPS if tiny else sweeps(angle):
             if group == "lipschitz" and work.name.startswith("sphere"):
                 continue                     # an undistorted sphere has L = 1 either way
             rows.append(dict(group=group, label=label,
@@ -285,11 +305,12 @@ def run(tiny=False, out="docs/bench"):
     dr.set_flag(dr.JitFlag.KernelHistory, False)
     results["targets"] = targets(results)
     os.makedirs(out, exist_ok=True)
+    results["plots"] = plots(results, out)
+    results["meta"]["seconds"] = time.perf_counter() - start
     with open(os.path.join(out, "results.json"), "w") as f:
         json.dump(results, f, indent=1)
-    plots(results, out)
-    from mitsdf.bench_report import write_report
     write_report(results, out)
+    sys.stderr.write("\n")
     return results
 
 
@@ -340,7 +361,7 @@ def peers(res, runs):
         ms = timed(lambda: render(work.scene, integ), runs)
         img = render(work.scene, integ)
         rows[kind] = {"ms": ms, "rmse_vs_analytic": float(np.sqrt(np.mean((img - ref_img) ** 2)))}
-    from mitsdf.numpy_tracer import render_sphere
+    from mitsdf_studies.numpy_peer import render_sphere
     np_runs = 1 if runs <= 2 else 3
     args = dict(width=res, height=res, radius=1.0, albedo=ALBEDO, ambient=0.05,
                 light_dir=LIGHT["direction"], irradiance=LIGHT["irradiance"], **SPHERE_CAM)
@@ -351,10 +372,14 @@ def peers(res, runs):
 
 
 def threads(work, runs):
+    """ms per frame with 1 thread, and with each doubling up to Dr.Jit's thread count."""
     out = {}
     integ = work.integrator(TracerSettings())
     before = dr.thread_count()
-    for n in (1, 2):
+    counts = [1]
+    while counts[-1] * 2 < before:
+        counts.append(counts[-1] * 2)
+    for n in sorted(set(counts) | {before}):
         dr.set_thread_count(n)
         out[str(n)] = timed(lambda: render(work.scene, integ), runs)
     dr.set_thread_count(before)
@@ -364,15 +389,12 @@ def threads(work, runs):
 def profile(size, runs):
     """The full scene's time by part: the same frame with shadows off, hard and soft, and
     without each SDF shape (shadows off)."""
-    import re
-    text = open(os.path.join(ROOT, "scenes", "showcase.xml")).read()
-    stage = os.path.join(ROOT, "scenes", "include", "stage.xml")
+    text = showcase_xml()
     ids = re.findall(r'<shape type="sdf_[a-z]+" id="([a-z]+)">', text)
     out = {}
 
     def frame(xml, shadows):
-        scene = mi.load_string(xml.replace("include/stage.xml", stage), width=str(size[0]),
-                               height=str(size[1]), spp="1")
+        scene = load_showcase(xml, *size)
         integ = mi.load_dict({"type": "sdf_phong", "shadows": shadows, "fog_density": 2e-4,
                               "ambient": {"type": "rgb", "value": [0.08, 0.08, 0.1]}})
         return timed(lambda: render(scene, integ), runs)
@@ -390,50 +412,86 @@ def profile(size, runs):
     return out
 
 
+# (name, comparison, limit) of the study's targets; results["targets"] holds each one's
+# measured value, and the report says which are met.
+TARGETS = [
+    ("sphere time / analytic", "<=", 1.0),
+    ("sdfgrid64 time / sphere", ">=", 8.0),
+    ("sdfgrid64 error / sphere", ">=", 100.0),
+    ("numpy time / sphere", ">=", 100.0),
+    ("full scene ms", "<=", 150.0),
+    ("first frame s", "<=", 3.0),
+    ("kernels recompiled by edits", "==", 0),
+]
+
+
+def met(value, op, limit):
+    return {"<=": value <= limit, ">=": value >= limit, "==": value == limit}[op]
+
+
 def targets(r):
     p = r["peers"]
     full = r["workloads"]["full scene"][0]
-    sphere = r["workloads"]["sphere:sdf"][0]
     g64 = p["grid64"]
     edits = r["compile"]["edits"]
-    return {
-        "sphere time / analytic (<= 1.0)": p["sdf"]["ms"] / p["analytic"]["ms"],
-        "sdfgrid64 time / sphere (>= 8)": g64["ms"] / p["sdf"]["ms"],
-        "sdfgrid64 error / sphere (>= 100)": g64["rmse_vs_analytic"] / max(p["sdf"]["rmse_vs_analytic"], 1e-12),
-        "numpy time / sphere (>= 100)": p["numpy"]["ms"] / p["sdf"]["ms"],
-        "full scene ms (<= 150)": full["ms"],
-        "first frame s (<= 3)": r["compile"]["first_frame_ms"] / 1e3,
-        "kernels recompiled by edits (0)": sum(v for v in edits.values() if v is not None),
-        "sphere accuracy: disagree, p99 dt/t": [sphere["disagree"], sphere["dt_p99"]],
+    values = {
+        "sphere time / analytic": p["sdf"]["ms"] / p["analytic"]["ms"],
+        "sdfgrid64 time / sphere": g64["ms"] / p["sdf"]["ms"],
+        "sdfgrid64 error / sphere": g64["rmse_vs_analytic"] / max(p["sdf"]["rmse_vs_analytic"], 1e-12),
+        "numpy time / sphere": p["numpy"]["ms"] / p["sdf"]["ms"],
+        "full scene ms": full["ms"],
+        "first frame s": r["compile"]["first_frame_ms"] / 1e3,
+        "kernels recompiled by edits": sum(v for v in edits.values() if v is not None),
     }
+    return {name: {"op": op, "limit": limit, "value": values[name],
+                   "met": bool(met(values[name], op, limit))} for name, op, limit in TARGETS}
 
 
-def meta(tiny):
+def provenance():
+    """mitsdf's version, and the commit when mitsdf is an editable install of a git checkout
+    (the installer's direct_url.json, PEP 610, says where it came from)."""
+    from importlib import metadata
+    from urllib.parse import unquote, urlparse
+    dist = metadata.distribution("mitsdf")
+    commit = None
     try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
-                                capture_output=True, text=True).stdout.strip()
+        info = json.loads(dist.read_text("direct_url.json") or "{}")
+        if info.get("dir_info", {}).get("editable") and info["url"].startswith("file:"):
+            src = unquote(urlparse(info["url"]).path)
+            git = subprocess.run(["git", "-C", src, "describe", "--always", "--dirty"],
+                                 capture_output=True, text=True, timeout=30)
+            commit = git.stdout.strip() or None
     except Exception:
-        commit = "unknown"
-    return {"command": "mitsdf bench" + (" --tiny" if tiny else ""), "commit": commit,
+        commit = None
+    return dist.version, commit
+
+
+def meta(tiny, out, **config):
+    version, commit = provenance()
+    command = "mitsdf bench" + (" --tiny" if tiny else "") + f" --out {out}"
+    return {"command": command, "mitsdf": version, "commit": commit,
             "date": time.strftime("%Y-%m-%d %H:%M"), "tiny": tiny,
             "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
-            "threads": dr.thread_count(), "llvm": ".".join(map(str, dr.detail.llvm_version())),
-            "mitsuba": mi.__version__, "drjit": dr.__version__}
+            "cores": os.cpu_count(), "threads": dr.thread_count(),
+            "llvm": ".".join(map(str, dr.detail.llvm_version())),
+            "mitsuba": mi.__version__, "drjit": dr.__version__,
+            "accurate": ACCURATE, "defaults": dataclasses.asdict(TracerSettings()), "simd_width": SIMD_WIDTH,
+            **config}
 
 
 def progress(label):
-    import sys
     sys.stderr.write(f"\rbench: {label[:70]:<70}")
     sys.stderr.flush()
 
 
 def plots(results, out):
+    """Writes out/pareto.png; the files written (none without matplotlib)."""
     try:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        return
+        return []
     rows = results["workloads"]["full scene"]
     fig, ax = plt.subplots(figsize=(7, 4.5))
     groups = sorted({r["group"] for r in rows})
@@ -454,6 +512,7 @@ def plots(results, out):
     fig.tight_layout()
     fig.savefig(os.path.join(out, "pareto.png"), dpi=110)
     plt.close(fig)
+    return ["pareto.png"]
 
 
 def pareto(rows):
@@ -467,6 +526,6 @@ def pareto(rows):
 
 
 def bench_command(args):
-    run(tiny=args.tiny, out=args.out)
+    run(args.out, tiny=args.tiny)
     print(os.path.join(args.out, "README.md"))
     return 0

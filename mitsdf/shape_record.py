@@ -1,0 +1,102 @@
+"""ShapeRecord: everything one SDF shape's kernels read, made by ``make_record``.
+
+A record holds the primitive's distance function and its parameters, the shape's transform,
+centre and distortion, its Lipschitz factor and its clipping bounds: a primitive is a distance
+function plus its bounds and Lipschitz factor. The plugin layer (``mitsdf.plugins.sdf_shape``)
+reads and validates properties and makes a new record on every edit; the kernel layer
+(``mitsdf.shape_trace``) traces records. All of a record's kernel values are opaque and made in
+one fixed order (``mitsdf.kernel_data``).
+
+Conventions: ``q`` is the centred local point, (inverse of to_world)(p) - center; bounds are
+in that frame: ("box", lo, hi) or ("slab", unit normal, lo, hi).
+"""
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import mitsuba as mi
+import numpy as np
+
+from mitsdf.domain import Distortion
+from mitsdf.kernel_data import opaque_values
+
+BOUNDS_PAD = 1e-3  # relative padding of the bounding box
+
+
+@dataclass(frozen=True)
+class ShapeRecord:
+    kind: str                       # the plugin name, e.g. "sdf_sphere"
+    distance: Callable              # distance(q, params): exact or 1-Lipschitz bound
+    exact: Optional[Callable]       # exact(o, d, params) -> t, a closed form (undistorted only)
+    params: dict                    # the primitive's parameters, opaque
+    distortion: Distortion
+    values: dict                    # center, to_local, to_world, distortion, 1/L, bounds: opaque
+    bound: tuple                    # where the surface lies
+    shadow_bound: tuple             # where a soft shadow can be darker than 1
+
+    def local_distance(self, q):
+        """Distance bound at the centred local point q (divide by L for a safe step)."""
+        return self.distance(self.distortion.apply(q, self.values), self.params)
+
+
+def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix, distortion):
+    """The record of a shape, and its world bounding-box corners (the carrier's vertices).
+
+    ``param_spec``: (name, Dr.Jit type, value) of the primitive's parameters, in a fixed order;
+    ``local_bounds``: ("box", lo, hi) or ("slab", unit normal, offset) of the undistorted
+    primitive; ``matrix``: to_world as 4x4 Python floats; ``distortion``: a ``Distortion``.
+    """
+    m = np.array(matrix, dtype=np.float64)
+    bound_spec, shadow_spec, corners = _bounds(local_bounds, distortion, center)
+    spec = (list(param_spec)
+            + [("center", mi.Point3f, center),
+               ("to_world", mi.Transform4f, m.astype(np.float32)),
+               ("to_local", mi.Transform4f, np.linalg.inv(m).astype(np.float32)),
+               ("inv_lipschitz", mi.Float, 1.0 / distortion.lipschitz())]
+            + distortion.kernel_spec() + bound_spec + shadow_spec)
+    values = opaque_values(spec)
+    params = {name: values.pop(name) for name, _, _ in param_spec}
+    bound = _bound(values, "bound")
+    shadow = _bound(values, "shadow") if shadow_spec else bound
+    record = ShapeRecord(kind, distance, exact if distortion.identity else None, params,
+                         distortion, values, bound, shadow)
+    world = [[sum(matrix[i][j] * p[j] for j in range(3)) + matrix[i][3] for i in range(3)]
+             for p in corners]
+    return record, world
+
+
+def _bound(values, prefix):
+    if f"{prefix}_lo" in values and f"{prefix}_normal" not in values:
+        return ("box", values[f"{prefix}_lo"], values[f"{prefix}_hi"])
+    return ("slab", values[f"{prefix}_normal"], values[f"{prefix}_lo"], values[f"{prefix}_hi"])
+
+
+def _bounds(local_bounds, distortion, center):
+    """Kernel specs of the clipping bound and the soft-shadow bound, and the box corners."""
+    kind, *data = local_bounds
+    c = list(center)
+    if kind == "box":
+        lo, hi = distortion.preimage_box(*data)
+        # Pad so that a ray enters the bounds clearly outside a surface that touches them.
+        pad = BOUNDS_PAD * max(max(abs(v) for v in lo), max(abs(v) for v in hi))
+        lo, hi = [v - pad for v in lo], [v + pad for v in hi]
+        # Soft shadows see the shape from afar: outside a margin m its penumbra term
+        # k h / t >= k m / t is 1 for t <= k m, so this box is exact out to that distance.
+        m = 0.5 * math.sqrt(sum((b - a) ** 2 for a, b in zip(lo, hi)))
+        bound = [("bound_lo", mi.Point3f, lo), ("bound_hi", mi.Point3f, hi)]
+        shadow = [("shadow_lo", mi.Point3f, [v - m for v in lo]),
+                  ("shadow_hi", mi.Point3f, [v + m for v in hi])]
+        corners = [[(hi if (k >> i) & 1 else lo)[i] + c[i] for i in range(3)] for k in range(8)]
+        return bound, shadow, corners
+    n, h = data
+    n, lo, hi = distortion.preimage_slab(n, h, 0.0)
+    pad = BOUNDS_PAD * (abs(lo) + abs(hi)) + 1e-6
+    lo, hi = lo - pad, hi + pad
+    bound = [("bound_normal", mi.Vector3f, n), ("bound_lo", mi.Float, lo),
+             ("bound_hi", mi.Float, hi)]
+    # A plane casts no penumbra on rays that miss it: the shadow bound is the same slab.
+    # An infinite plane has no finite box: the carrier marks its point nearest the centre.
+    mid = 0.5 * (lo + hi)
+    corners = [[ci + mid * ni for ci, ni in zip(c, n)]] * 8
+    return bound, [], corners

@@ -1,0 +1,214 @@
+"""The benchmark's markdown report, written from results.json's contents."""
+
+import os
+
+COLS = [("label", "setting", "{}"), ("ms", "ms/frame", "{:.1f}"), ("mrays_s", "Mrays/s", "{:.2f}"),
+        ("steps_mean", "steps mean", "{:.1f}"), ("steps_p95", "steps p95", "{:.0f}"),
+        ("simd_eff", "SIMD eff.", "{:.2f}"), ("disagree", "hit/miss disagree", "{:.2e}"),
+        ("dt_p99", "p99 dt/t", "{:.1e}"), ("normal_p99", "p99 normal err (rad)", "{:.1e}"),
+        ("rmse", "image RMSE", "{:.1e}")]
+
+
+def table(rows):
+    head = "| " + " | ".join(c[1] for c in COLS) + " |"
+    sep = "|" + "---|" * len(COLS)
+    body = ["| " + " | ".join(fmt.format(r[k]) for k, _, fmt in COLS) + " |" for r in rows]
+    return "\n".join([head, sep] + body)
+
+
+def safe(r):
+    """Settings a user may pick: no relaxation without its fallback, no step past the bound."""
+    return "no fallback" not in r["label"] and not (r["group"] == "lipschitz"
+                                                   and float(r["label"].split("x")[1]) < 1)
+
+
+def pick(rows, rmse_max, disagree_max):
+    ok = [r for r in rows if r["rmse"] <= rmse_max and r["disagree"] <= disagree_max
+          and r["finite"] and safe(r)]
+    return min(ok, key=lambda r: r["ms"]) if ok else None
+
+
+def goal(target):
+    return f"{target['op']} {target['limit']:g}"
+
+
+def sphere_default(r):
+    return r["workloads"]["sphere:sdf"][0]
+
+
+def missed(r):
+    """Why the missed targets are missed, from the same run's numbers."""
+    p, t, m = r["peers"], r["targets"], r["meta"]
+    sphere = {x["label"]: x for x in r["workloads"]["sphere:sdf"]}
+    newton = m["defaults"]["newton_steps"]
+    notes = []
+    if not t["sphere time / analytic"]["met"]:
+        ratio = t["sphere time / analytic"]["value"]
+        n0 = sphere.get("newton_steps=0")
+        extra = (f" Without Newton polishing it takes {n0['ms']:.1f} ms "
+                 f"(x{n0['ms'] / p['analytic']['ms']:.2f}) but p99 dt/t rises from "
+                 f"{sphere['default']['dt_p99']:.1e} to {n0['dt_p99']:.1e}." if n0 else "")
+        notes.append(f"- The SDF sphere takes x{ratio:.2f} the analytic sphere's time: after the "
+                     f"march ({sphere['default']['steps_mean']:.1f} steps on average) every ray "
+                     f"near the shape pays for the polish ({newton} Newton iterations, each a "
+                     "forward-AD evaluation of the distance), the graze check and the AD normal, "
+                     "where the analytic sphere solves one quadratic." + extra)
+    g, e = t["sdfgrid64 time / sphere"], t["sdfgrid64 error / sphere"]
+    if not (g["met"] and e["met"]):
+        notes.append(f"- `sdfgrid` 64^3 is x{g['value']:.2f} slower than the SDF sphere (target "
+                     f"{goal(g)}) and x{e['value']:.0f} less accurate (target {goal(e)}). "
+                     f"sdfgrid takes x{p['grid64']['ms'] / p['analytic']['ms']:.1f} the analytic "
+                     "sphere's time; the SDF sphere's image RMSE against the analytic sphere is "
+                     f"{p['sdf']['rmse_vs_analytic']:.1e}.")
+    npx = t["numpy time / sphere"]
+    if not npx["met"]:
+        notes.append(f"- The NumPy tracer is x{npx['value']:.0f} slower (target {goal(npx)}); "
+                     f"it is the same straightforward tracer, on the same {m['cores']} cores, "
+                     "with OpenBLAS untouched.")
+    full = t["full scene ms"]
+    if not full["met"]:
+        notes.append(f"- The full scene takes {full['value']:.0f} ms (target {goal(full)}, "
+                     f"x{full['value'] / full['limit']:.2f}): see \"Where the full scene's time goes\" "
+                     "below.")
+    first = t["first frame s"]
+    if not first["met"]:
+        notes.append(f"- The first frame takes {first['value']:.2f} s (target {goal(first)}): "
+                     "see \"Compilation\" below.")
+    if not t["kernels recompiled by edits"]["met"]:
+        notes.append("- Some edits recompile kernels: see \"Compilation\" below.")
+    return "\n".join(["Where a target is missed:"] + notes) if notes else "Every target is met."
+
+
+def duration(seconds):
+    return f"{seconds / 60:.0f} minutes" if seconds >= 90 else f"{seconds:.0f} s"
+
+
+def write_report(r, out):
+    m = r["meta"]
+    acc = m["accurate"]
+    at = f"at commit `{m['commit']}`" if m["commit"] else f"with mitsdf {m['mitsdf']} (installed, no commit)"
+    lines = [
+        "# mitsdf: speed against accuracy",
+        "",
+        f"Produced by `{m['command']}` {at} on {m['date']} "
+        f"({m['machine']}, {m['threads']} Dr.Jit threads, LLVM {m['llvm']}, mitsuba "
+        f"{m['mitsuba']}, drjit {m['drjit']}, variant llvm_ad_rgb) in {duration(m['seconds'])}. "
+        "Regenerate with `mitsdf bench --out DIR`; `--tiny` is the CI smoke run and its numbers "
+        "mean nothing.",
+        "",
+        "Times are medians of warm renders (kernels compiled) in one process, 1 spp. Accuracy "
+        "is measured on the primary rays through pixel centres: against the float64 closed "
+        "form for the sphere, and against a high-accuracy mitsdf run (epsilon "
+        f"{acc['epsilon']:g}, {acc['max_steps']} steps, {acc['newton_steps']} Newton steps) for "
+        "the full scene and the distorted plane, which therefore measures convergence, not "
+        "independent correctness (the tests do that). Image RMSE is against the same scene "
+        "rendered with those high-accuracy settings. SIMD efficiency is mean steps over the "
+        f"maximum of {m['simd_width']} neighbouring pixels (the width of an AVX-512 packet).",
+        "",
+        "## Targets",
+        "",
+        "| target | measured | met |",
+        "|---|---|---|",
+    ]
+    for k, v in r["targets"].items():
+        lines.append(f"| {k} ({goal(v)}) | {v['value']:.3g} | {'yes' if v['met'] else 'no'} |")
+    sd = sphere_default(r)
+    lines += ["", f"Sphere accuracy at the defaults: hit/miss disagreement {sd['disagree']:.2g}, "
+              f"p99 dt/t {sd['dt_p99']:.2g}.", "", missed(r)]
+    p = r["peers"]
+    res = m["sphere_res"]
+    lines += ["", f"## Peers (one sphere, {res}x{res}, same integrator and image)", "",
+              "| renderer | ms/frame | x the SDF sphere | image RMSE vs analytic |", "|---|---|---|---|"]
+    for k, label in [("analytic", "Mitsuba analytic `sphere`"), ("sdf", "mitsdf `sdf_sphere`"),
+                     ("grid64", "Mitsuba `sdfgrid` 64^3"), ("grid128", "Mitsuba `sdfgrid` 128^3"),
+                     ("numpy", "NumPy float32 sphere tracer")]:
+        lines.append(f"| {label} | {p[k]['ms']:.1f} | {p[k]['ms'] / p['sdf']['ms']:.2f} | "
+                     f"{p[k]['rmse_vs_analytic']:.2e} |")
+    c = r["compile"]
+    lines += ["", "## Compilation", "",
+              f"First frame of the full scene: {c['first_frame_ms'] / 1e3:.2f} s including tracing "
+              f"({c['compiled']} kernels compiled, {c['from_disk_cache']} of them from Dr.Jit's disk "
+              f"cache; LLVM backend {c['backend_ms'] / 1e3:.2f} s, codegen {c['codegen_ms']:.0f} ms).",
+              "", "Kernels compiled by the next render after an edit through `mi.traverse`:", "",
+              "| edit | kernels compiled |", "|---|---|"]
+    for k, v in c["edits"].items():
+        lines.append(f"| {k} | {'n/a' if v is None else v} |")
+    t = r["threads"]
+    counts = sorted(t, key=int)
+    times = ", ".join(f"{n} thread{'s' if n != '1' else ''} {t[n]:.1f} ms" for n in counts)
+    gain = f" (gain x{t['1'] / t[counts[-1]]:.2f})" if len(counts) > 1 else ""
+    lines += ["", "## Threads", "", f"Full scene: {times}{gain}.", ""]
+    prof = r.get("profile", {})
+    if prof:
+        lines += ["## Where the full scene's time goes", "",
+                  "The same frame, median ms, with parts removed:", "", "| variant | ms |", "|---|---|"]
+        lines += [f"| {k} | {v:.1f} |" for k, v in prof.items()]
+        soft, none = prof.get("all shapes, shadows soft"), prof.get("all shapes, shadows none")
+        bare = prof.get("floor and sky only, shadows none")
+        marched = [k for k in prof if k.startswith("without ") and k != "without floor, shadows none"]
+        if soft and none and bare:
+            lines += ["", f"Soft shadows cost {soft - none:.0f} ms; the primary march of the "
+                      f"{len(marched)} marched shapes {none - bare:.0f} ms; film, sampler, sky, fog "
+                      f"and the closed-form floor {bare:.0f} ms."]
+            full = r["targets"]["full scene ms"]
+            if not full["met"]:
+                lines[-1] += (f" The {full['limit']:g} ms target is missed by "
+                              f"x{soft / full['limit']:.2f}: every "
+                              f"part would have to shrink by that factor.")
+            lines.append("")
+    lines += ["## Sweeps", ""]
+    for name, rows in r["workloads"].items():
+        lines += [f"### {name}", "", table(rows), ""]
+    full = r["workloads"]["full scene"]
+    lines += ["## Reading", ""]
+    if "pareto.png" in r.get("plots", []):
+        lines += ["![Pareto plot](pareto.png)", ""]
+    d = full[0]
+    # The high-accuracy reference also moves the shadow offset and penumbra thresholds (they
+    # scale with epsilon), so the defaults' own RMSE is the floor to judge settings against.
+    preview = pick(full, 3 * d["rmse"], 1e-2)
+    final = pick([x for x in full if x["dt_p99"] <= max(1.1 * d["dt_p99"], 1e-6)], 1.1 * d["rmse"],
+                 d["disagree"])
+    if preview:
+        lines.append(f"- **Previews**: `{preview['label']}` is the fastest setting within 3x the "
+                     f"defaults' image RMSE ({preview['ms']:.0f} ms, RMSE {preview['rmse']:.1e}, "
+                     f"against {d['ms']:.0f} ms and {d['rmse']:.1e} for the defaults).")
+    if final:
+        finer = next((x for x in full if x["label"] == "relative 1e-05"), None)
+        more = (f"; `relative 1e-05` lowers the RMSE to {finer['rmse']:.1e} for "
+                f"{finer['ms'] / d['ms'] - 1:+.0%} time" if finer else "")
+        unfenced = [x for x in full if "no fallback" in x["label"] and x["ms"] < final["ms"]]
+        faster = (f" is faster still (`{unfenced[0]['label']}`, {unfenced[0]['ms']:.0f} ms) but"
+                  if unfenced else "")
+        lines.append(f"- **Final frames**: `{final['label']}` is the fastest safe setting as accurate "
+                     f"as the defaults (RMSE {final['rmse']:.1e}, p99 dt/t {final['dt_p99']:.1e}, "
+                     f"{final['ms']:.0f} ms){more}. Relaxation without its fallback{faster} may "
+                     "step over thin features, so it is never recommended.")
+    unsafe = [x for x in full if x["group"] == "lipschitz" and float(x["label"].split("x")[1]) < 1]
+    if unsafe:
+        worst = min(unsafe, key=lambda x: float(x["label"].split("x")[1]))
+        lines.append(f"- **Distortion**: stepping past the Lipschitz bound (`{worst['label']}`) "
+                     f"is {d['ms'] / worst['ms']:.1f}x faster but its p99 dt/t is "
+                     f"{worst['dt_p99']:.1e} and its RMSE {worst['rmse']:.1e} (defaults "
+                     f"{d['dt_p99']:.1e}, {d['rmse']:.1e}). Keep `lipschitz_scale` = 1.")
+    graze = r["workloads"].get("grazing plane (distorted)")
+    if graze:
+        caps = sorted((x for x in graze if x["group"] == "max_steps"),
+                      key=lambda x: int(x["label"].split("=")[1]))
+        if caps:
+            g0 = graze[0]
+            enough = next((x for x in caps if x["disagree"] <= g0["disagree"]), None)
+            lo = caps[0]
+            text = (f"- **Extreme scenes** (the grazing rippled plane): `{lo['label']}` disagrees "
+                    f"on {lo['disagree']:.1%} of the rays against {g0['disagree']:.1%} at the "
+                    f"defaults (max_steps={m['defaults']['max_steps']})")
+            if enough:
+                text += f"; `{enough['label']}` is the smallest step cap that does as well"
+            eps = [x["disagree"] for x in graze if x["group"] == "epsilon"]
+            if eps:
+                text += (f"; over the epsilon sweep the disagreement ranges from "
+                         f"{min(eps):.1%} to {max(eps):.1%}")
+            lines.append(text + ". Its grazing behaviour is in docs/extremes.md.")
+    lines.append("")
+    with open(os.path.join(out, "README.md"), "w") as f:
+        f.write("\n".join(lines))

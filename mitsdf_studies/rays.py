@@ -1,0 +1,38 @@
+"""NumPy rays in, NumPy hits out: the one bridge the tests, the benchmark and the extremes
+study run mitsdf (and Mitsuba's own shapes) through. Rays are (N, 3) float64 arrays, traced
+in float32 as Mitsuba does; a miss is t = inf."""
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+import mitsdf
+from mitsdf.query import intersect_with_stats
+
+
+def to_mi_ray(o, d):
+    return mi.Ray3f(mi.Point3f(*[o[:, i].astype(np.float32) for i in range(3)]),
+                    mi.Vector3f(*[d[:, i].astype(np.float32) for i in range(3)]))
+
+
+def _arrays(si):
+    t = np.array(dr.select(si.is_valid(), si.t, dr.inf), np.float64)
+    n = np.stack([np.array(c, np.float64) for c in (si.n.x, si.n.y, si.n.z)], 1)
+    return t, n
+
+
+def mitsdf_hits(scene, o, d, settings=None, **overrides):
+    """(t, n) of ``mitsdf.ray_intersect``; ``overrides`` are TracerSettings fields."""
+    si = mitsdf.ray_intersect(scene, to_mi_ray(o, d), settings=settings, **overrides)
+    return _arrays(si)
+
+
+def hits_and_steps(scene, o, d, settings=None, **overrides):
+    """(t, n, steps): ``mitsdf_hits`` plus the sphere-tracing steps each ray spent."""
+    si, steps = intersect_with_stats(scene, to_mi_ray(o, d), settings=settings, **overrides)
+    return (*_arrays(si), np.array(steps))
+
+
+def mitsuba_hits(scene, o, d):
+    """(t, n) of Mitsuba's own ``scene.ray_intersect`` (native shapes only)."""
+    return _arrays(scene.ray_intersect(to_mi_ray(o, d)))
