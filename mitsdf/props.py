@@ -5,9 +5,12 @@ user can act on. Nothing is clamped: a value out of range is refused.
 """
 
 import math
+from dataclasses import fields
 
 import mitsuba as mi
 import numpy as np
+
+from mitsdf.tracer import SettingError, TracerSettings
 
 
 class ParameterError(ValueError):
@@ -100,3 +103,37 @@ def read_transform(props, plugin, name="to_world"):
     matrix = np.array(value.matrix, dtype=np.float64)
     check_finite(plugin, name, matrix.ravel().tolist())
     return mi.Transform4f(matrix.astype(np.float32))
+
+
+def read_int(props, plugin, name, default, minimum):
+    value = props.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, int):
+        fail(plugin, name, f"must be an integer (got {value!r})")
+    if value < minimum:
+        fail(plugin, name, f"must be >= {minimum} (got {value})")
+    return value
+
+
+def read_tracer_settings(props, plugin):
+    """Every field of ``TracerSettings`` is also an integrator property of the same name."""
+    values = {}
+    for f in fields(TracerSettings):
+        if f.name not in props:
+            continue
+        value = props.get(f.name)
+        if isinstance(f.default, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(f.default, int):
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        elif isinstance(f.default, float):
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            value = float(value) if ok else value
+        else:
+            ok = isinstance(value, str)
+        if not ok:
+            fail(plugin, f.name, f"must be of type {type(f.default).__name__} (got {value!r})")
+        values[f.name] = value
+    try:
+        return TracerSettings(**values)
+    except SettingError as e:
+        fail(plugin, e.setting, e.why)

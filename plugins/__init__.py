@@ -4,5 +4,5 @@ active variant on import (``mitsdf.register`` re-imports them for another varian
 SHAPES = ("sdf_sphere", "sdf_box", "sdf_torus", "sdf_ellipsoid", "sdf_plane")
 BSDFS = ("phong",)
 EMITTERS = ("sky_emitter", "firework", "ghost_sky")
-INTEGRATORS = ("sdf_phong",)
+INTEGRATORS = ("sdf_phong", "sdf_path")
 MODULES = ("sdf_shape",) + SHAPES + BSDFS + EMITTERS + INTEGRATORS

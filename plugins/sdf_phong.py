@@ -46,8 +46,9 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf import query
-from mitsdf.props import fail, read_float, read_rgb, read_string, reject_unknown
-from mitsdf.tracer import SettingError, TracerSettings, hit_tolerance
+from mitsdf.props import (fail, read_float, read_int, read_rgb, read_string,
+                          read_tracer_settings, reject_unknown)
+from mitsdf.tracer import TracerSettings, hit_tolerance
 
 PLUGIN = "sdf_phong"
 SHADOWS = ("none", "hard", "soft")
@@ -55,40 +56,6 @@ AOVS = {"depth": ["depth.T"], "normal": ["normal.X", "normal.Y", "normal.Z"],
         "steps": ["steps.N"]}
 SHADOW_OFFSET = 10.0  # in hit tolerances
 SHADOW_EPSILON = 1e-4  # a shadow ray stops this fraction short of the light, as Mitsuba's do
-
-
-def read_tracer_settings(props):
-    """Every field of TracerSettings is also an integrator property of the same name."""
-    values = {}
-    for f in fields(TracerSettings):
-        if f.name not in props:
-            continue
-        value = props.get(f.name)
-        if isinstance(f.default, bool):
-            ok = isinstance(value, bool)
-        elif isinstance(f.default, int):
-            ok = isinstance(value, int) and not isinstance(value, bool)
-        elif isinstance(f.default, float):
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-            value = float(value) if ok else value
-        else:
-            ok = isinstance(value, str)
-        if not ok:
-            fail(PLUGIN, f.name, f"must be of type {type(f.default).__name__} (got {value!r})")
-        values[f.name] = value
-    try:
-        return TracerSettings(**values)
-    except SettingError as e:
-        fail(PLUGIN, e.setting, e.why)
-
-
-def read_int(props, name, default, minimum):
-    value = props.get(name, default)
-    if isinstance(value, bool) or not isinstance(value, int):
-        fail(PLUGIN, name, f"must be an integer (got {value!r})")
-    if value < minimum:
-        fail(PLUGIN, name, f"must be >= {minimum} (got {value})")
-    return value
 
 
 class SDFPhong(mi.SamplingIntegrator):
@@ -102,13 +69,13 @@ class SDFPhong(mi.SamplingIntegrator):
         if self.shadows not in SHADOWS:
             fail(PLUGIN, "shadows", f"must be one of {', '.join(SHADOWS)} (got {self.shadows!r})")
         self.shadow_k = read_float(props, PLUGIN, "shadow_k", 8.0, positive=True)
-        self.shadow_max_steps = read_int(props, "shadow_max_steps", 96, 1)
+        self.shadow_max_steps = read_int(props, PLUGIN, "shadow_max_steps", 96, 1)
         self.fog_density = read_float(props, PLUGIN, "fog_density", 0.0)
         if self.fog_density < 0:
             fail(PLUGIN, "fog_density", f"must be >= 0 (got {self.fog_density})")
         self.fog_exponent = read_float(props, PLUGIN, "fog_exponent", 3.0, positive=True)
         self.fog_color = read_rgb(props, PLUGIN, "fog_color", 0.0) if "fog_color" in props else None
-        self.settings = read_tracer_settings(props)
+        self.settings = read_tracer_settings(props, PLUGIN)
         aovs = [a.strip() for a in read_string(props, PLUGIN, "aovs", "").split(",") if a.strip()]
         for a in aovs:
             if a not in AOVS:

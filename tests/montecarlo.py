@@ -11,7 +11,6 @@ null hypothesis, so 64 blocks plus the mean fail by chance about once in 500 com
 seeds to show that it passes, and on a 5% brightness change to show that it can fail.
 """
 
-import drjit as dr
 import mitsuba as mi
 import numpy as np
 
