@@ -27,6 +27,18 @@ def test01_scene_renders_small_and_finite(path):
     assert len(mitsdf.sdf_shapes(scene)) >= 1
 
 
+@pytest.mark.parametrize("path", SCENES, ids=[os.path.basename(p) for p in SCENES])
+def test01b_scene_renders_with_sdf_path(path):
+    """Every gallery scene is also a valid path-tracing scene (its phong BSDFs and skies
+    included), smoke-tested small."""
+    scene = mi.load_file(path, width="32", height="18", spp="1")
+    integrator = mi.load_dict({"type": "sdf_path", "max_depth": 3})
+    img = np.array(mi.render(scene, spp=1, integrator=integrator))
+    assert img.shape[:2] == (18, 32)
+    assert np.isfinite(img).all()
+    assert img.max() > 0.01
+
+
 def test02_shapes_sharing_a_bsdf_all_survive_loading():
     """Mitsuba's loader merges meshes with the same BSDF; the carriers must not be merged."""
     spheres = "".join(f'<shape type="sdf_sphere"><point name="center" value="{i}, 0, 0"/>'
