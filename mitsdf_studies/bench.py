@@ -296,6 +296,7 @@ def run(out, tiny=False):
 
     # ---- peers on the sphere workload
     results["peers"] = peers(res, runs)
+    results["path"] = path_peer(64 if tiny else 256, 4 if tiny else 16, runs)
     progress("peers")
 
     # ---- threads, and where the full scene's time goes
@@ -371,6 +372,26 @@ def peers(res, runs):
     return rows
 
 
+def path_peer(size, spp, runs):
+    """``sdf_path`` on the Cornell box with SDF spheres and box against Mitsuba's ``path`` on
+    the native one: same image size, spp, depth and seed."""
+    from mitsdf_studies.cornell import cornell_box
+    rows = {}
+    # prb and sdf_path on the native box split the ratio into what a Python path tracer
+    # costs and what the SDF shapes cost.
+    for name, sdf, integrator in (("path", False, "path"), ("prb", False, "prb"),
+                                  ("sdf_path native", False, "sdf_path"),
+                                  ("sdf_path", True, "sdf_path")):
+        scene = mi.load_dict(cornell_box(sdf, {"type": integrator, "max_depth": 5}, size=size))
+
+        def frame():
+            dr.eval(mi.render(scene, spp=spp, seed=0))
+            dr.sync_thread()
+        rows[name] = {"ms": timed(frame, runs)}
+    rows["meta"] = {"size": size, "spp": spp, "max_depth": 5}
+    return rows
+
+
 def threads(work, runs):
     """ms per frame with 1 thread, and with each doubling up to Dr.Jit's thread count."""
     out = {}
@@ -419,6 +440,7 @@ TARGETS = [
     ("sdfgrid64 time / sphere", ">=", 8.0),
     ("sdfgrid64 error / sphere", ">=", 100.0),
     ("numpy time / sphere", ">=", 100.0),
+    ("sdf_path Cornell time / path", "<=", 1.5),
     ("full scene ms", "<=", 150.0),
     ("first frame s", "<=", 3.0),
     ("kernels recompiled by edits", "==", 0),
@@ -439,6 +461,7 @@ def targets(r):
         "sdfgrid64 time / sphere": g64["ms"] / p["sdf"]["ms"],
         "sdfgrid64 error / sphere": g64["rmse_vs_analytic"] / max(p["sdf"]["rmse_vs_analytic"], 1e-12),
         "numpy time / sphere": p["numpy"]["ms"] / p["sdf"]["ms"],
+        "sdf_path Cornell time / path": r["path"]["sdf_path"]["ms"] / r["path"]["path"]["ms"],
         "full scene ms": full["ms"],
         "first frame s": r["compile"]["first_frame_ms"] / 1e3,
         "kernels recompiled by edits": sum(v for v in edits.values() if v is not None),

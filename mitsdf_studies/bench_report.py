@@ -70,6 +70,15 @@ def missed(r):
         notes.append(f"- The full scene takes {full['value']:.0f} ms (target {goal(full)}, "
                      f"x{full['value'] / full['limit']:.2f}): see \"Where the full scene's time goes\" "
                      "below.")
+    sp = t["sdf_path Cornell time / path"]
+    if not sp["met"]:
+        pp = r["path"]
+        notes.append(f"- `sdf_path` on the Cornell box takes x{sp['value']:.2f} the time of "
+                     f"Mitsuba's `path` (target {goal(sp)}). On the native box, Mitsuba's own "
+                     f"Python `prb` takes x{pp['prb']['ms'] / pp['path']['ms']:.2f} and "
+                     f"`sdf_path` x{pp['sdf_path native']['ms'] / pp['path']['ms']:.2f}; the SDF "
+                     f"shapes add x{pp['sdf_path']['ms'] / pp['sdf_path native']['ms']:.2f} "
+                     "over `sdf_path` on native shapes (see \"Path tracing\" below).")
     first = t["first frame s"]
     if not first["met"]:
         notes.append(f"- The first frame takes {first['value']:.2f} s (target {goal(first)}): "
@@ -124,6 +133,17 @@ def write_report(r, out):
                      ("numpy", "NumPy float32 sphere tracer")]:
         lines.append(f"| {label} | {p[k]['ms']:.1f} | {p[k]['ms'] / p['sdf']['ms']:.2f} | "
                      f"{p[k]['rmse_vs_analytic']:.2e} |")
+    pp = r["path"]
+    pm = pp["meta"]
+    lines += ["", f"## Path tracing (Cornell box, {pm['size']}x{pm['size']}, {pm['spp']} spp, "
+              f"max_depth {pm['max_depth']})", "",
+              "| renderer | ms/frame | x Mitsuba's `path` |", "|---|---|---|",
+              ] + [f"| {label} | {pp[k]['ms']:.1f} | {pp[k]['ms'] / pp['path']['ms']:.2f} |"
+                   for k, label in (("path", "Mitsuba `path`, native spheres and cube"),
+                                    ("prb", "Mitsuba `prb` (Python), native shapes"),
+                                    ("sdf_path native", "mitsdf `sdf_path`, native shapes"),
+                                    ("sdf_path", "mitsdf `sdf_path`, `sdf_sphere` x2 and "
+                                                 "`sdf_box`"))]
     c = r["compile"]
     lines += ["", "## Compilation", "",
               f"First frame of the full scene: {c['first_frame_ms'] / 1e3:.2f} s including tracing "

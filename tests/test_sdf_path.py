@@ -9,64 +9,15 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
+from mitsdf_studies.cornell import cornell_box, diffuse, rgb, sensor, wall
 from montecarlo import assert_equal_within_noise, renders
 
 T = mi.ScalarTransform4f
 RUNS = 8
 
 
-def rgb(*v):
-    return {"type": "rgb", "value": list(v) if len(v) == 3 else [v[0]] * 3}
-
-
-def diffuse(*v):
-    return {"type": "diffuse", "reflectance": rgb(*v)}
-
-
-def sensor(origin, target, size=32, fov=40):
-    return {"type": "perspective", "fov": fov, "to_world": T().look_at(origin, target, [0, 1, 0]),
-            "film": {"type": "hdrfilm", "width": size, "height": size, "rfilter": {"type": "box"}}}
-
-
-# ---- a Cornell-like box of rectangles, lit by a rectangle area light ------------------------
-def wall(to_world, bsdf):
-    return {"type": "rectangle", "to_world": to_world, "bsdf": bsdf}
-
-
-ROUGH_METAL = {"type": "roughconductor", "material": "Au", "alpha": 0.2}
-GLASS = {"type": "dielectric", "int_ior": 1.5}
-METAL_BALL = ([-0.5, 0.4, -0.3], 0.4)
-GLASS_BALL = ([0.05, 0.3, 0.45], 0.3)
-CUBE = T().translate([0.5, 0.3, -0.45]).rotate([0, 1, 0], 20).scale(0.3)
-
-
 def cornell(sdf, integrator, light=True):
-    d = {"type": "scene", "integrator": integrator, "sensor": sensor([0, 1, 3.6], [0, 1, 0]),
-         "floor": wall(T().rotate([1, 0, 0], -90), diffuse(0.7)),
-         "ceiling": wall(T().translate([0, 2, 0]).rotate([1, 0, 0], 90), diffuse(0.7)),
-         "back": wall(T().translate([0, 1, -1]), diffuse(0.7)),
-         "left": wall(T().translate([-1, 1, 0]).rotate([0, 1, 0], 90), diffuse(0.6, 0.1, 0.1)),
-         "right": wall(T().translate([1, 1, 0]).rotate([0, 1, 0], -90), diffuse(0.1, 0.6, 0.1))}
-    if light:
-        d["light"] = {"type": "rectangle",
-                      "to_world": T().translate([0, 1.98, 0]).rotate([1, 0, 0], 90).scale(0.35),
-                      "emitter": {"type": "area", "radiance": rgb(12.0)}}
-    if sdf:
-        d["metal"] = {"type": "sdf_sphere", "center": METAL_BALL[0], "radius": METAL_BALL[1],
-                      "bsdf": ROUGH_METAL}
-        # A distortion far below a pixel makes the glass sphere sphere-traced (no closed form),
-        # so refraction goes through the tracer's exit points.
-        d["glass"] = {"type": "sdf_sphere", "center": GLASS_BALL[0], "radius": GLASS_BALL[1],
-                      "distort_alpha": 3.0, "distort_beta": 1e-5, "bsdf": GLASS}
-        d["cube"] = {"type": "sdf_box", "half_extents": [1.0, 1.0, 1.0], "to_world": CUBE,
-                     "bsdf": diffuse(0.6, 0.6, 0.3)}
-    else:
-        d["metal"] = {"type": "sphere", "center": METAL_BALL[0], "radius": METAL_BALL[1],
-                      "bsdf": ROUGH_METAL}
-        d["glass"] = {"type": "sphere", "center": GLASS_BALL[0], "radius": GLASS_BALL[1],
-                      "bsdf": GLASS}
-        d["cube"] = {"type": "cube", "to_world": CUBE, "bsdf": diffuse(0.6, 0.6, 0.3)}
-    return mi.load_dict(d)
+    return mi.load_dict(cornell_box(sdf, integrator, light=light))
 
 
 def path(max_depth=5, **kw):
