@@ -11,6 +11,8 @@ on the lanes a native shape won: a carrier lane given to ``compute_surface_inter
 come back as garbage.
 """
 
+import weakref
+
 import drjit as dr
 import mitsuba as mi
 
@@ -19,10 +21,36 @@ from mitsdf.shape_record import ShapeRecord
 from mitsdf.tracer import TracerSettings, only_where
 
 
+_every_sdf_shape = weakref.WeakSet()   # every SDF shape made in this process
+_warned = set()                        # id() of the scenes warned about instanced SDF shapes
+
+
+def track(shape):
+    """Called by each SDF shape when it is made (see ``_warn_if_instanced``)."""
+    _every_sdf_shape.add(shape)
+
+
 def sdf_shapes(scene):
     """The scene's mitsdf shapes, in a stable order (``scene.shapes()`` is not file order)."""
     shapes = [s for s in scene.shapes() if isinstance(getattr(s, "record", None), ShapeRecord)]
+    _warn_if_instanced(scene, shapes)
     return sorted(shapes, key=lambda s: s.id())
+
+
+def _warn_if_instanced(scene, shapes):
+    """SDF shapes inside a shapegroup render nothing: Mitsuba 3.9.1 gives Python no access to
+    a group's shapes, so they cannot be refused at load (``mitsdf render`` refuses such files).
+    A scene with instances, while SDF shapes exist outside every scene's top level, is warned
+    about once."""
+    if id(scene) in _warned or not any(s.class_name() == "Instance" for s in scene.shapes()):
+        return
+    if len(_every_sdf_shape) > len(shapes):
+        _warned.add(id(scene))
+        mi.Log(mi.LogLevel.Warn, "mitsdf: this scene holds instances, and SDF shapes exist that "
+               "are in no scene: SDF shapes inside a shapegroup are not supported and render "
+               "nothing (place each instance as its own SDF shape with a to_world)")
+
+
 
 
 def _has_native(scene, shapes):

@@ -15,14 +15,30 @@ def load_scene(path, defines):
     if not os.path.isfile(path):
         raise SceneFileError(f"{path}: no such file")
     try:
-        ET.parse(path)
+        tree = ET.parse(path)
     except ET.ParseError as e:
         line, col = e.position
         raise SceneFileError(f"{path}:{line}:{col}: malformed XML ({e.msg if hasattr(e, 'msg') else e})") from None
+    refuse_instanced_sdf(tree.getroot(), path)
     try:
         return mi.load_file(path, **defines)
     except Exception as e:
         raise SceneFileError(summarise_error(e)) from None
+
+
+def refuse_instanced_sdf(root, path):
+    """SDF shapes are traced by mitsdf's query, which cannot see inside a shapegroup (Mitsuba
+    3.9.1 gives Python no access to a group's shapes): instances of one would render nothing.
+    Includes are not followed; ``mitsdf.ray_intersect`` warns about what this misses."""
+    for group in root.iter("shape"):
+        if group.get("type") != "shapegroup":
+            continue
+        for shape in group.iter("shape"):
+            if (shape.get("type") or "").startswith("sdf_"):
+                raise SceneFileError(
+                    f"{path}: {shape.get('type')} inside shapegroup '{group.get('id', '')}' is "
+                    "not supported: mitsdf cannot trace instanced SDF shapes; place each "
+                    "instance as its own SDF shape with a to_world")
 
 
 def summarise_error(error):

@@ -26,7 +26,9 @@ Parameters common to every SDF shape (the primitive's own are in its plugin's do
 The distortion and remap act on q = (inverse of to_world)(p) - center. Refused at load, with a
 message naming the plugin and the part: a nested ``area`` emitter (an SDF shape cannot be
 sampled as a light), ``flip_normals``, and interior or exterior media (no mitsdf integrator
-renders them).
+renders them). An SDF shape inside a ``shapegroup`` is not supported either: Mitsuba 3.9.1
+gives Python no access to a group's shapes, so its instances would render nothing.
+``mitsdf render`` refuses such a file; ``mitsdf.ray_intersect`` warns about such a scene.
 """
 
 import drjit as dr
@@ -36,7 +38,7 @@ import numpy as np
 from mitsdf.domain import Distortion
 from mitsdf.props import (ParameterError, check_finite, check_value, fail, read_float,
                           read_string, read_transform, read_vector, reject_unknown)
-from mitsdf.query import sdf_interaction
+from mitsdf.query import sdf_interaction, track
 from mitsdf.shape_record import make_record
 from mitsdf.tracer import TracerSettings
 from mitsdf import shape_trace
@@ -129,6 +131,7 @@ class SDFShape(mi.Mesh):
         self._carrier_view = False
         self._applied = None
         self._update()
+        track(self)
 
     def _refuse_unsupported(self):
         if self.emitter() is not None:

@@ -192,3 +192,15 @@ def test08_exr_keeps_the_alpha_of_an_rgba_film(tmp_path, capsys):
     assert img.shape == (16, 24, 4) and np.isfinite(img).all()
     alpha = img[:, :, names.index("A")]
     assert alpha.min() >= 0 and alpha.max() <= 1 and alpha[7:9, 11:13].min() == 1
+
+
+def test09_sdf_shape_in_a_shapegroup_is_refused(tmp_path, capsys):
+    # Instances of an SDF shape would render nothing (Python cannot see a group's shapes).
+    path = tmp_path / "group.xml"
+    path.write_text('<scene version="3.0.0"><shape type="shapegroup" id="g">'
+                    '<shape type="sdf_sphere"/></shape>'
+                    '<shape type="instance"><ref id="g"/></shape></scene>')
+    assert cli.main(["render", str(path), "-o", str(tmp_path / "x.png"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "sdf_sphere inside shapegroup 'g'" in err[0]
+    assert not (tmp_path / "x.png").exists()

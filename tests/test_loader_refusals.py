@@ -116,3 +116,14 @@ def test04_loading_the_same_scene_again_compiles_nothing():
                        timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.strip() == "True", r.stdout
+
+
+def test05_instanced_sdf_shape_is_warned_about_by_the_query():
+    from mitsdf import query
+    scene = mi.load_dict({"type": "scene", "g": {"type": "shapegroup", "a": {"type": "sdf_sphere"}},
+                          "i": {"type": "instance", "shapegroup": {"type": "ref", "id": "g"}}})
+    mitsdf.ray_intersect(scene, RAY)
+    assert id(scene) in query._warned
+    plain = load_xml('<shape type="sdf_sphere"/>')
+    mitsdf.ray_intersect(plain, RAY)
+    assert id(plain) not in query._warned      # no instances: nothing to warn about
