@@ -51,8 +51,6 @@ def _warn_if_instanced(scene, shapes):
                "nothing (place each instance as its own SDF shape with a to_world)")
 
 
-
-
 def _has_native(scene, shapes):
     return len(scene.shapes()) > len(shapes)
 
@@ -104,9 +102,11 @@ def ray_intersect(scene, ray, ray_flags=mi.RayFlags.All, active=True, settings=N
                   **tracer_settings):
     """Like ``scene.ray_intersect``: a ``mi.SurfaceInteraction3f`` for the nearest hit.
 
-    SDF hits fill ``t``, ``p``, ``n`` (= ``sh_frame.n``, unit, out of the solid), ``sh_frame``,
-    ``wi``, ``shape``, ``time`` and ``wavelengths``. ``tracer_settings`` are the fields of
-    ``TracerSettings`` (``max_steps``, ``epsilon``, ``relaxation``, ...).
+    SDF hits fill ``t``, ``p``, ``n`` (= ``sh_frame.n``, unit, out of the solid), ``sh_frame``
+    (s along dp_du), ``uv``, ``dp_du``, ``dp_dv`` (the primitive's parameterisation, see
+    ``mitsdf.parameterisations``), ``wi``, ``shape``, ``time`` and ``wavelengths``.
+    ``tracer_settings`` are the fields of ``TracerSettings`` (``max_steps``, ``epsilon``,
+    ``relaxation``, ...).
     """
     si, _ = intersect_with_stats(scene, ray, active, settings, ray_flags, **tracer_settings)
     return si
@@ -128,12 +128,12 @@ def intersect_with_stats(scene, ray, active=True, settings=None, ray_flags=mi.Ra
         si.t = dr.inf
     if not shapes:
         return si, steps
-    n = mi.Vector3f(0.0)
+    geometry = _no_geometry()
     for k, shape in enumerate(shapes):
-        # Only the lanes this shape won pay for its gradient (see tracer.only_where).
-        n, = only_where(winner == k, lambda n: (shape_trace.normal(shape.record, ray, t,
-                                                                   settings),), n)
-    _fill(si, ray, t, n, _pointers(shapes, winner, sdf), sdf)
+        # Only the lanes this shape won pay for its gradient and uv (see tracer.only_where).
+        geometry = only_where(winner == k, lambda *g: _geometry(shape.record, ray, t, settings),
+                              *geometry)
+    _fill(si, ray, t, geometry, _pointers(shapes, winner, sdf), sdf)
     si.wi = dr.select(si.is_valid(), si.to_local(-ray.d), -ray.d)
     return si, steps
 
@@ -142,26 +142,52 @@ def sdf_interaction(shape, ray, t, active, settings=None):
     """The interaction of one SDF shape hit at ``t`` (where ``active``)."""
     settings = TracerSettings.make(settings)
     active = mi.Bool(active)
-    n, = only_where(active, lambda n: (shape_trace.normal(shape.record, ray, t, settings),),
-                    mi.Vector3f(0.0))
+    geometry = only_where(active, lambda *g: _geometry(shape.record, ray, t, settings),
+                          *_no_geometry())
     si = dr.zeros(mi.SurfaceInteraction3f)
     si.t = dr.inf
-    _fill(si, ray, t, n, mi.ShapePtr(shape), active)
+    _fill(si, ray, t, geometry, mi.ShapePtr(shape), active)
     si.wi = dr.select(active, si.to_local(-ray.d), -ray.d)
     return si
 
 
-def _fill(si, ray, t, n, ptr, sdf):
-    """Write an SDF hit's fields into ``si`` on the lanes ``sdf``."""
+def _no_geometry():
+    return mi.Vector3f(0.0), mi.Point2f(0.0), mi.Vector3f(0.0), mi.Vector3f(0.0)
+
+
+def _geometry(record, ray, t, settings):
+    """Normal, uv, dp_du and dp_dv (world) of a hit of ``record`` at ``t``; a shape without a
+    parameterisation gets uv = 0 and the axes of ``mi.Frame3f(n)`` as dp_du, dp_dv."""
+    n = shape_trace.normal(record, ray, t, settings)
+    if record.uv is None:
+        frame = mi.Frame3f(n)
+        return n, mi.Point2f(0.0), frame.s, frame.t
+    uv, dp_du, dp_dv = shape_trace.surface_uv(record, dr.fma(ray.d, t, ray.o))
+    return n, uv, dp_du, dp_dv
+
+
+def _fill(si, ray, t, geometry, ptr, sdf):
+    """Write an SDF hit's fields into ``si`` on the lanes ``sdf``. ``geometry``: the normal,
+    uv, dp_du and dp_dv of ``_geometry``.
+
+    The shading frame is built as Mitsuba's shapes build theirs: n, and s the part of dp_du
+    orthogonal to n, normalised (so anisotropic BSDFs orient as on native shapes); where
+    dp_du has no such part (a sphere's pole) s is that of ``mi.Frame3f(n)``."""
+    n, uv, dp_du, dp_dv = geometry
     frame = mi.Frame3f(n)
+    s = dr.fma(-n, dr.dot(n, dp_du), dp_du)
+    s2 = dr.squared_norm(s)
+    oriented = (s2 > 1e-12 * dr.squared_norm(dp_du)) & (s2 > 0.0)
+    frame.s = dr.select(oriented, s * dr.rsqrt(dr.select(oriented, s2, 1.0)), frame.s)
+    frame.t = dr.select(oriented, dr.cross(n, frame.s), frame.t)
     si.t = dr.select(sdf, t, si.t)
     si.p = dr.select(sdf, dr.fma(ray.d, t, ray.o), si.p)
     si.n = dr.select(sdf, n, si.n)
     for name in ("s", "t", "n"):
         setattr(si.sh_frame, name, dr.select(sdf, getattr(frame, name), getattr(si.sh_frame, name)))
-    si.dp_du = dr.select(sdf, frame.s, si.dp_du)
-    si.dp_dv = dr.select(sdf, frame.t, si.dp_dv)
-    si.uv = dr.select(sdf, mi.Point2f(0.0), si.uv)
+    si.dp_du = dr.select(sdf, dp_du, si.dp_du)
+    si.dp_dv = dr.select(sdf, dp_dv, si.dp_dv)
+    si.uv = dr.select(sdf, uv, si.uv)
     si.shape = dr.select(sdf, ptr, si.shape)
     si.prim_index = dr.select(sdf, 0, si.prim_index)
     si.time = ray.time

@@ -1,8 +1,9 @@
 """ShapeRecord: everything one SDF shape's kernels read, made by ``make_record``.
 
 A record holds the primitive's distance function and its parameters, the shape's transform,
-centre and distortion, its Lipschitz factor and its clipping bounds: a primitive is a distance
-function plus its bounds and Lipschitz factor. The plugin layer (``mitsdf.plugins.sdf_shape``)
+centre and distortion, its Lipschitz factor and its clipping bounds, and its surface
+parameterisation: a primitive is a distance function plus its bounds, Lipschitz factor and
+uv (``mitsdf.parameterisations``). The plugin layer (``mitsdf.plugins.sdf_shape``)
 reads and validates properties and makes a new record on every edit; the kernel layer
 (``mitsdf.shape_trace``) traces records. All of a record's kernel values are opaque and made in
 one fixed order (``mitsdf.kernel_data``).
@@ -34,18 +35,23 @@ class ShapeRecord:
     values: dict                    # center, to_local, to_world, distortion, 1/L, bounds: opaque
     bound: tuple                    # where the surface lies
     shadow_bound: tuple             # where a soft shadow can be darker than 1
+    uv: Optional[Callable] = None   # uv(q, params) -> (uv, dp_du, dp_dv), local; None: uv = 0
 
     def local_distance(self, q):
         """Distance bound at the centred local point q (divide by L for a safe step)."""
         return self.distance(self.distortion.apply(q, self.values), self.params)
 
 
-def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix, distortion):
+def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix, distortion,
+                uv=None):
     """The record of a shape, and its world bounding-box corners (the carrier's vertices).
 
     ``param_spec``: (name, Dr.Jit type, value) of the primitive's parameters, in a fixed order;
     ``local_bounds``: ("box", lo, hi) or ("slab", unit normal, offset) of the undistorted
-    primitive; ``matrix``: to_world as 4x4 Python floats; ``distortion``: a ``Distortion``.
+    primitive; ``matrix``: to_world as 4x4 Python floats; ``distortion``: a ``Distortion``;
+    ``uv``: the parameterisation uv(q, params) -> (uv, dp_du, dp_dv) in the local frame, or
+    None (the shape has none: its hits get uv = 0). Values it reads beyond the distance's
+    (e.g. the plane's ``uv_scale``) belong in ``param_spec``.
     """
     m = np.array(matrix, dtype=np.float64)
     bound_spec, shadow_spec, corners = _bounds(local_bounds, distortion, center)
@@ -60,7 +66,7 @@ def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix,
     bound = _bound(values, "bound")
     shadow = _bound(values, "shadow") if shadow_spec else bound
     record = ShapeRecord(kind, distance, exact if distortion.identity else None, params,
-                         distortion, values, bound, shadow)
+                         distortion, values, bound, shadow, uv)
     world = [[sum(matrix[i][j] * p[j] for j in range(3)) + matrix[i][3] for i in range(3)]
              for p in corners]
     return record, world

@@ -1,6 +1,6 @@
 """The tracing entry points of one SDF shape, given its ``ShapeRecord``: the kernel-layer
-halves of a shape's ``ray_intersect_preliminary`` and ``compute_surface_interaction``, and the
-soft-shadow march.
+halves of a shape's ``ray_intersect_preliminary`` and ``compute_surface_interaction`` (the hit
+geometry: normal, uv), and the soft-shadow march.
 
 Conventions: rays are world rays; each shape is traced in its centred local frame (where
 floats keep the most precision) with the world ray parameter t, so hits of different shapes
@@ -70,3 +70,17 @@ def normal(record, ray, t, settings=None):
             dr.backward_from(f)
             g = dr.detach(dr.grad(q))
     return dr.normalize(mi.Vector3f(record.values["to_world"] @ mi.Normal3f(g)))
+
+
+def surface_uv(record, p):
+    """uv, dp_du and dp_dv (world) of the record's parameterisation at the world point p (a
+    hit): evaluated at q = to_local(p) - center, the derivatives mapped with to_world. A
+    record without a parameterisation (``record.uv`` None) gives uv = 0 and dp_du = dp_dv = 0.
+    Detached, like ``normal``."""
+    if record.uv is None:
+        return mi.Point2f(0.0), mi.Vector3f(0.0), mi.Vector3f(0.0)
+    v = record.values
+    q = dr.detach(v["to_local"] @ mi.Point3f(p) - v["center"])
+    uv, dp_du, dp_dv = record.uv(q, record.params)
+    to_world = v["to_world"]
+    return uv, to_world @ mi.Vector3f(dp_du), to_world @ mi.Vector3f(dp_dv)

@@ -6,6 +6,26 @@
 
 Plus the common SDF parameters (see ``sdf_shape``). Distance: exact.
 
+uv: Mitsuba's ``cube`` layout, so that a texture maps onto ``sdf_box`` as onto a ``cube``
+whose ``to_world`` is this one's times a scale by ``half_extents``: every face maps onto the
+whole square [0, 1]^2 (the six faces share it, each showing the whole texture). With a =
+q / half_extents in [-1, 1]^3 and the face that of the largest abs(a_i):
+
+====== ============== ==============
+face   u              v
+====== ============== ==============
++x     (1 + a_y) / 2  (1 - a_z) / 2
+-x     (1 + a_y) / 2  (1 + a_z) / 2
++y     (1 - a_x) / 2  (1 - a_z) / 2
+-y     (1 + a_z) / 2  (1 + a_x) / 2
++z     (1 + a_y) / 2  (1 + a_x) / 2
+-z     (1 - a_y) / 2  (1 + a_x) / 2
+====== ============== ==============
+
+dp_du and dp_dv are constant on a face: e.g. on +x, dp_du = to_world(2 b_y e_y) and dp_dv =
+to_world(-2 b_z e_z), b = ``half_extents``. Distorted, a is first divided by its largest
+abs(a_i) (the box scaled about its centre through the hit point), so uv stays in [0, 1]^2.
+
 .. code-block:: xml
 
     <shape type="sdf_box">
@@ -15,7 +35,7 @@ Plus the common SDF parameters (see ``sdf_shape``). Distance: exact.
 
 import mitsuba as mi
 
-from mitsdf import primitives
+from mitsdf import parameterisations, primitives
 from mitsdf.plugins.sdf_shape import Param, SDFShape
 
 
@@ -28,6 +48,10 @@ class SDFBox(SDFShape):
     @staticmethod
     def distance(q, params):
         return primitives.box(q, params["half_extents"])
+
+    @staticmethod
+    def uv(q, params):
+        return parameterisations.box(q, params["half_extents"])
 
     def local_bounds(self, values):
         b = values["half_extents"]

@@ -9,6 +9,12 @@ seed's (Quilez's) approximation, which overestimates the distance by up to ~3000
 ratio of 1:100 and so lets rays step through the surface (see ``mitsdf.primitives``). The price
 is slower convergence on very elongated ellipsoids.
 
+uv: the angles of ``sdf_sphere`` (Mitsuba's ``sphere``) of q / radii, the ellipsoid being the
+unit sphere scaled by ``radii``: u = atan2(q_y / r_y, q_x / r_x) / (2 pi) in [0, 1), seam at
++x, and v = theta / pi in [0, 1], v = 0 at +z. dp_du and dp_dv are the sphere's (of the unit
+sphere at q / radii) scaled by ``radii`` per axis, then mapped by to_world. Distorted, uv is
+that of the direction of q / radii.
+
 .. code-block:: xml
 
     <shape type="sdf_ellipsoid">
@@ -18,7 +24,7 @@ is slower convergence on very elongated ellipsoids.
 
 import mitsuba as mi
 
-from mitsdf import primitives
+from mitsdf import parameterisations, primitives
 from mitsdf.plugins.sdf_shape import Param, SDFShape
 
 
@@ -31,6 +37,10 @@ class SDFEllipsoid(SDFShape):
     @staticmethod
     def distance(q, params):
         return primitives.ellipsoid(q, params["radii"])
+
+    @staticmethod
+    def uv(q, params):
+        return parameterisations.ellipsoid(q, params["radii"])
 
     def local_bounds(self, values):
         r = values["radii"]

@@ -1,19 +1,28 @@
 """sdf_plane: the infinite plane dot(normal, q) = offset, solid on the side opposite ``normal``.
 
-=========== ====== =============================================
-``normal``  vector plane normal, not zero (0 1 0)
-``offset``  float  the plane is dot(normal, q) = offset (0)
-=========== ====== =============================================
+============= ====== =============================================
+``normal``    vector plane normal, not zero (0 1 0)
+``offset``    float  the plane is dot(normal, q) = offset (0)
+``uv_scale``  float  length of one unit of uv, > 0 (1)
+============= ====== =============================================
 
 Plus the common SDF parameters (see ``sdf_shape``). Distance: exact. Undistorted, the plane is
 intersected in closed form and never marched; distorted, rays are clipped to the slab the
 distortion can reach. Its carrier marks a single point of the plane in ``scene.bbox()``.
+
+uv: coordinates in the plane, not wrapped (a bitmap with wrap mode ``repeat`` tiles it once
+per ``uv_scale``): u = dot(q, s) / uv_scale and v = dot(q, t) / uv_scale, where (s, t) =
+``mi.coordinate_system(n)`` for the unit normal n, so s x t = n and uv = (0, 0) at the plane's
+point nearest the centre. For the normal +y, s = +x and t = -z: u = q_x / uv_scale, v =
+-q_z / uv_scale. dp_du = to_world(uv_scale s), dp_dv = to_world(uv_scale t). Distorted, uv is
+that of the hit point's projection onto the plane.
 
 .. code-block:: xml
 
     <shape type="sdf_plane">
         <vector name="normal" value="0, 1, 0"/>
         <float name="offset" value="-1"/>
+        <float name="uv_scale" value="0.5"/>
     </shape>
 """
 
@@ -22,7 +31,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import primitives
+from mitsdf import parameterisations, primitives
 from mitsdf.plugins.sdf_shape import Param, SDFShape
 from mitsdf.props import fail
 
@@ -31,7 +40,8 @@ class SDFPlane(SDFShape):
     # The module docstring is the plugin's reference; help() on the class shows it too.
     __doc__ = __doc__
 
-    PARAMS = (Param("normal", "vector", [0.0, 1.0, 0.0]), Param("offset", "float", 0.0))
+    PARAMS = (Param("normal", "vector", [0.0, 1.0, 0.0]), Param("offset", "float", 0.0),
+              Param("uv_scale", "float", 1.0, positive=True))
 
     def validate(self, values):
         if math.sqrt(sum(v * v for v in values["normal"])) == 0.0:
@@ -42,6 +52,11 @@ class SDFPlane(SDFShape):
         n = params["normal"]
         inv_norm = dr.rsqrt(dr.squared_norm(n))
         return primitives.plane(q, n * inv_norm, params["offset"] * inv_norm)
+
+    @staticmethod
+    def uv(q, params):
+        n = params["normal"]
+        return parameterisations.plane(q, n * dr.rsqrt(dr.squared_norm(n)), params["uv_scale"])
 
     def local_bounds(self, values):
         n = values["normal"]

@@ -71,7 +71,8 @@ def _scalars(value):
 
 class SDFShape(mi.Mesh):
     """Base class of the SDF shape plugins: a primitive subclass sets ``PARAMS`` and provides
-    ``distance``, ``local_bounds`` and optionally ``exact_intersection`` and ``validate``."""
+    ``distance``, ``local_bounds`` and optionally ``uv``, ``exact_intersection`` and
+    ``validate``."""
 
     PARAMS = ()   # the primitive's parameters (tuple of Param)
 
@@ -87,6 +88,11 @@ class SDFShape(mi.Mesh):
         raise NotImplementedError
 
     exact_intersection = None   # optional exact(o, d, params) -> t for the undistorted shape
+
+    # Optional uv(q, params) -> (uv, dp_du, dp_dv): the undistorted primitive's surface
+    # parameterisation at q, derivatives in the primitive's frame (mitsdf.parameterisations).
+    # Without one, hits get uv = 0.
+    uv = None
 
     def validate(self, values):
         """Checks between parameters (each is already finite, and > 0 where declared)."""
@@ -182,7 +188,7 @@ class SDFShape(mi.Mesh):
         spec = [(p.name, p.type, values[p.name]) for p in self.PARAMS]
         self.record, corners = make_record(
             self.plugin, type(self).distance, type(self).exact_intersection, spec,
-            self.local_bounds(values), values["center"], matrix, distortion)
+            self.local_bounds(values), values["center"], matrix, distortion, type(self).uv)
         self.lipschitz = distortion.lipschitz()
         self._set_carrier([v for p in corners for v in p])
         self._applied = values

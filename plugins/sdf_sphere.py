@@ -7,6 +7,15 @@
 Plus the parameters every SDF shape takes (``center``, ``to_world``, ``bsdf``, the
 distortion and the remap; see ``sdf_shape``). Distance: exact.
 
+uv: Mitsuba's ``sphere`` parameterisation, so that a texture maps onto ``sdf_sphere`` as onto a
+``sphere`` of the same ``to_world``, ``center`` and ``radius``. With q = (inverse of
+to_world)(p) - center, the object frame's z axis is the pole: u = phi / (2 pi), phi =
+atan2(q_y, q_x) wrapped to [0, 2 pi), and v = theta / pi, theta = acos(q_z / abs(q)), so uv is
+in [0, 1) x [0, 1] with the seam at +x. dp_du = to_world(2 pi (-q_y, q_x, 0)) and dp_dv =
+to_world(pi (q_z cos phi, q_z sin phi, -sin(theta) abs(q))), as Mitsuba's (at a pole dp_du is
+zero and dp_dv is along the object's +x). Distorted, uv is that of the direction of q (the
+undistorted sphere's angles at the hit point).
+
 .. code-block:: xml
 
     <shape type="sdf_sphere">
@@ -18,7 +27,7 @@ distortion and the remap; see ``sdf_shape``). Distance: exact.
 
 import mitsuba as mi
 
-from mitsdf import primitives
+from mitsdf import parameterisations, primitives
 from mitsdf.plugins.sdf_shape import Param, SDFShape
 
 
@@ -31,6 +40,10 @@ class SDFSphere(SDFShape):
     @staticmethod
     def distance(q, params):
         return primitives.sphere(q, params["radius"])
+
+    @staticmethod
+    def uv(q, params):
+        return parameterisations.sphere(q, params["radius"])
 
     def local_bounds(self, values):
         r = values["radius"]

@@ -8,6 +8,13 @@
 Plus the common SDF parameters (see ``sdf_shape``). Distance: exact. A minor radius larger
 than the major one (a spindle torus) is accepted; its distance stays exact.
 
+uv: the torus's two angles, each in [0, 1). u is the angle around the y axis, u =
+atan2(q_z, q_x) / (2 pi) wrapped: 0 at +x, 1/4 at +z. v is the angle around the tube, v =
+atan2(q_y, w) / (2 pi) wrapped, with w = sqrt(q_x^2 + q_z^2) - major_radius: 0 on the outer
+equator, 1/4 on top (+y), 1/2 on the inner equator. dp_du = to_world(2 pi (-q_z, 0, q_x)) and
+dp_dv = to_world(2 pi (w e_y - q_y e_r)), e_r the unit vector from the axis toward q in the
+xz-plane. Distorted, uv is that of the torus of the same ring whose tube passes through q.
+
 .. code-block:: xml
 
     <shape type="sdf_torus">
@@ -18,7 +25,7 @@ than the major one (a spindle torus) is accepted; its distance stays exact.
 
 import mitsuba as mi
 
-from mitsdf import primitives
+from mitsdf import parameterisations, primitives
 from mitsdf.plugins.sdf_shape import Param, SDFShape
 
 
@@ -32,6 +39,10 @@ class SDFTorus(SDFShape):
     @staticmethod
     def distance(q, params):
         return primitives.torus(q, params["major_radius"], params["minor_radius"])
+
+    @staticmethod
+    def uv(q, params):
+        return parameterisations.torus(q, params["major_radius"])
 
     def local_bounds(self, values):
         R, r = values["major_radius"], values["minor_radius"]
