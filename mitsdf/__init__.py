@@ -1,7 +1,9 @@
 """mitsdf: signed-distance-function shapes as Mitsuba 3 plugins, sphere-traced with Dr.Jit.
 
 ``import mitsdf`` after ``mi.set_variant(...)`` registers every mitsdf plugin for that variant;
-call ``mitsdf.register()`` again after switching variants.
+call ``mitsdf.register()`` again after switching variants. The variants served are
+``mitsdf.SUPPORTED`` (``llvm_ad_*`` and ``cuda_ad_*``, each in rgb, spectral and mono); on any
+other, importing or registering raises ``mitsdf.UnsupportedVariant``, which names them.
 """
 
 import importlib
@@ -11,13 +13,20 @@ import sys
 
 import mitsuba as mi
 
-from mitsdf.llvm import UnusableLLVM, check_llvm
-from mitsdf.query import ray_intersect, ray_intersect_preliminary, ray_test, sdf_shapes, soft_shadow
-from mitsdf.tracer import TracerSettings
+from mitsdf.llvm import SUPPORTED, UnsupportedVariant, UnusableLLVM, check_llvm, check_variant
+
+# Before anything below touches the variant's types: a scalar variant would fail there, or
+# later at the first load, with a message that does not say what to do.
+if mi.variant() is not None:
+    check_variant(mi.variant())
+
+from mitsdf.query import (ray_intersect, ray_intersect_preliminary, ray_test,  # noqa: E402
+                          sdf_shapes, soft_shadow)
+from mitsdf.tracer import TracerSettings  # noqa: E402
 
 __version__ = "0.1.0"
 __all__ = ["register", "ray_intersect", "ray_intersect_preliminary", "ray_test", "soft_shadow",
-           "sdf_shapes", "TracerSettings", "UnusableLLVM"]
+           "sdf_shapes", "TracerSettings", "UnusableLLVM", "UnsupportedVariant", "SUPPORTED"]
 
 _registered_for = None
 
@@ -49,10 +58,12 @@ def register(variant=None):
     """Register the plugins for ``variant`` (default: the active one). Idempotent."""
     global _registered_for
     if variant is not None:
+        check_variant(variant)  # before switching: a refused variant leaves the active one
         mi.set_variant(variant)
     variant = mi.variant()
     if variant is None:
         raise RuntimeError("mitsdf: call mi.set_variant(...) before mitsdf.register()")
+    check_variant(variant)
     check_llvm(variant)
     if _registered_for == variant:
         return

@@ -1,4 +1,9 @@
-"""Refuse an LLVM that Dr.Jit's LLVM backend cannot use on this machine, with the fix.
+"""Refuse a variant mitsdf cannot serve, and an LLVM that Dr.Jit's LLVM backend cannot use on
+this machine, each with one line that says what to do instead.
+
+The plugins are vectorised Dr.Jit code over Mitsuba's JIT types: the scalar variants (plain
+Python floats) cannot run them, and the polarised ones would need Mueller-matrix light and
+BSDFs throughout. The GPU variants run the same code and are accepted unchecked.
 
 Dr.Jit loads the newest ``libLLVM`` it finds (or ``DRJIT_LIBLLVM_PATH``). Debian 12 ships
 LLVM 14 (which Dr.Jit refuses) and LLVM 15, whose x86 backend aborts the whole process on
@@ -15,8 +20,30 @@ FIX = (
 )
 
 
+SUPPORTED = ("llvm_ad_rgb", "llvm_ad_spectral", "llvm_ad_mono",
+             "cuda_ad_rgb", "cuda_ad_spectral", "cuda_ad_mono")
+
+
 class UnusableLLVM(ImportError):
     pass
+
+
+class UnsupportedVariant(ImportError):
+    pass
+
+
+def check_variant(variant: str) -> None:
+    """Raise UnsupportedVariant, naming the variants mitsdf supports, for any other one, or
+    for one this Mitsuba build lacks."""
+    import mitsuba as mi
+
+    available = mi.variants()
+    if variant in SUPPORTED and variant in available:
+        return
+    usable = [v for v in SUPPORTED if v in available] or list(SUPPORTED)
+    why = "is not supported" if variant not in SUPPORTED else "is not in this Mitsuba build"
+    raise UnsupportedVariant(f"mitsdf: Mitsuba variant '{variant}' {why}; mitsdf supports "
+                             f"{', '.join(usable)} (call mi.set_variant with one of them first)")
 
 
 def check_llvm(variant: str) -> None:

@@ -7,6 +7,7 @@ user can act on. Nothing is clamped: a value out of range is refused.
 import math
 from dataclasses import fields
 
+import drjit as dr
 import mitsuba as mi
 import numpy as np
 
@@ -72,6 +73,98 @@ def read_rgb(props, plugin, name, default):
     check_finite(plugin, name, rgb)
     if min(rgb) < 0:
         fail(plugin, name, f"must be non-negative (got {rgb})")
+    return mi.Color3f(rgb)
+
+
+# ---- colours in the active variant's spectrum ------------------------------------------------
+# mitsdf keeps its colour parameters in RGB (what the XML gives and what mi.traverse edits), and
+# turns them into the variant's spectrum where a ray's wavelengths are known, the way Mitsuba
+# upsamples an <rgb> for its own plugins: in RGB variants the colour itself, in mono variants
+# its luminance, in spectral variants the sRGB model of Jakob and Hanika (``srgb`` texture) for
+# a reflectance, and that model times the D65 illuminant (``d65`` spectrum with a ``color``) for
+# an emission, so that an rgb emitter of (1, 1, 1) still renders white.
+
+def d65():
+    """Mitsuba's normalised D65 spectrum of the active (spectral) variant, made once."""
+    key = mi.variant()
+    if _D65.get("variant") != key:
+        _D65.update(variant=key, texture=mi.load_dict({"type": "d65"}))
+    return _D65["texture"]
+
+
+_D65 = {}
+
+
+def eval_d65(wavelengths):
+    si = dr.zeros(mi.SurfaceInteraction3f)
+    si.wavelengths = wavelengths
+    return d65().eval(si)
+
+
+class ConstantColor:
+    """A constant rgb colour (3 floats) as the active variant's spectrum, upsampled as Mitsuba's
+    ``srgb`` texture (``emissive=False``) or ``d65`` spectrum with a ``color`` (``emissive=True``)
+    would. Its values are opaque: a new colour of the same kind gives the same kernel."""
+
+    def __init__(self, rgb, emissive):
+        rgb = [float(c) for c in rgb]
+        self.emissive = emissive
+        if mi.is_spectral:
+            # The sRGB model needs a reflectance in [0, 1]: as the d65 spectrum does, an emission
+            # is fetched at half its largest component and scaled back.
+            scale = 2.0 * max(rgb) if emissive else 1.0
+            norm = [c / scale for c in rgb] if scale > 0 else rgb
+            self.value = dr.opaque(mi.Vector3f, list(mi.srgb_model_fetch(mi.ScalarColor3f(norm))))
+            self.scale = dr.opaque(mi.Float, scale)
+        elif mi.is_monochromatic:
+            self.value = dr.opaque(mi.Float, mi.luminance(mi.Color3f(rgb))[0])
+        else:
+            self.value = dr.opaque(mi.Color3f, rgb)
+
+    def eval(self, wavelengths, whitepoint=True):
+        """The spectrum at ``wavelengths`` (ignored outside spectral variants), unpolarised;
+        an emission without its D65 factor where ``whitepoint`` is false (for a caller that
+        samples the wavelengths from D65, as Mitsuba's ``envmap`` does)."""
+        if mi.is_spectral:
+            s = mi.srgb_model_eval(self.value, wavelengths)
+            if not self.emissive:
+                return s
+            s = s * self.scale
+            return s * eval_d65(wavelengths) if whitepoint else s
+        return mi.UnpolarizedSpectrum(self.value)
+
+    def mean(self):
+        """Mean over the channels (spectral: over wavelengths, of the reflectance model)."""
+        if mi.is_spectral:
+            return float(mi.srgb_model_mean(self.value)[0]) * float(self.scale[0])
+        if mi.is_monochromatic:
+            return float(self.value[0])
+        return sum(float(self.value[i][0]) for i in range(3)) / 3
+
+
+_PRIMARIES = {}
+
+
+def rgb_to_emission(rgb, wavelengths, whitepoint=True):
+    """A radiance computed per ray in RGB (``mi.Color3f``) as the active variant's spectrum.
+
+    Spectral variants: the sRGB model is a table lookup Mitsuba does once per colour, at load
+    (``mi.srgb_model_fetch`` takes scalars only), so a colour that changes from ray to ray is
+    written on the three emissive primaries instead, sum_c rgb_c * d65-upsampled(e_c): linear
+    (blends of colours stay blends), non-negative for a non-negative colour, and its sRGB is the
+    colour's within 0.3% (white included). Mono: the luminance; RGB: the colour itself.
+    """
+    if mi.is_spectral:
+        key = mi.variant()
+        if _PRIMARIES.get("variant") != key:
+            _PRIMARIES.update(variant=key, colors=[ConstantColor(e, emissive=True) for e in
+                                                   ([1, 0, 0], [0, 1, 0], [0, 0, 1])])
+        p = _PRIMARIES["colors"]
+        return (rgb[0] * p[0].eval(wavelengths, whitepoint)
+                + rgb[1] * p[1].eval(wavelengths, whitepoint)
+                + rgb[2] * p[2].eval(wavelengths, whitepoint))
+    if mi.is_monochromatic:
+        return mi.UnpolarizedSpectrum(mi.luminance(mi.Color3f(rgb)))
     return mi.Color3f(rgb)
 
 

@@ -4,6 +4,11 @@ Conventions: ``d`` is a unit direction in the sky's own frame, y up; the picture
 the plane tangent to the sky at +z (the "front"), with coordinates uv = (x, y) / z / scale, so a
 camera looking along +z sees it centred. Behind the front hemisphere the sky keeps its base
 colour. ``time`` is the ray's time (the sensor's shutter); ``speed`` scales it.
+
+Colours (``base``, ``ghost``, ...) may be ``mi.Color3f`` or any spectrum of the variant (the
+plugins pass them upsampled at the ray's wavelengths): the pictures only scale, blend and select
+them. The one colour made here, the firework's palette, is RGB by construction and goes through
+``to_spectrum``.
 """
 
 import drjit as dr
@@ -33,7 +38,7 @@ def palette(x):
     return 0.5 + 0.5 * dr.cos(dr.two_pi * (x + c))
 
 
-def firework(d, time, scale, speed, petals, intensity, base):
+def firework(d, time, scale, speed, petals, intensity, base, to_spectrum=lambda rgb: rgb):
     """A flower of cosines whose petals open and close and whose colour cycles with time."""
     uv, front = front_plane(d, scale)
     tt = time * speed
@@ -44,7 +49,7 @@ def firework(d, time, scale, speed, petals, intensity, base):
     edge = 0.55 * bloom * (0.45 + 0.55 * dr.abs(dr.cos(0.5 * petals * a + 0.3 * tt)))
     inside = smoothstep(edge + 0.02, edge - 0.02, r)
     glow = dr.exp(-3.0 * dr.maximum(r - edge, 0.0)) * 0.35
-    colour = palette(0.15 * tt + 0.8 * r)
+    colour = to_spectrum(palette(0.15 * tt + 0.8 * r))
     sky = night_gradient(d, base)
     flower = colour * intensity * (inside + glow * (1.0 - inside))
     return sky + front * flower

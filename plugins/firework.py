@@ -29,10 +29,10 @@ class Firework(ProceduralSky):
     PLUGIN = "firework"
     FLOATS = {"petals": (6.0, True), "intensity": (1.0, False)}
 
-    def radiance(self, d, time):
+    def radiance(self, d, time, colors, to_spectrum):
         f = self.kf
         return sky.firework(d, time, f["scale"], f["speed"], f["petals"], f["intensity"],
-                            self.kc["base_color"])
+                            colors["base_color"], to_spectrum)
 
 
 mi.register_emitter("firework", Firework)

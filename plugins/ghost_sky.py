@@ -30,8 +30,8 @@ class GhostSky(ProceduralSky):
     COLORS = {"ghost_color": [0.9, 0.9, 0.95], "eye_color": [0.02, 0.02, 0.05],
               "cloud_color": [0.35, 0.35, 0.45]}
 
-    def radiance(self, d, time):
-        f, c = self.kf, self.kc
+    def radiance(self, d, time, c, to_spectrum):
+        f = self.kf
         return sky.ghost_sky(d, time, f["scale"], f["speed"], c["ghost_color"], c["eye_color"],
                              c["cloud_color"], c["base_color"])
 

@@ -11,6 +11,8 @@ f(wi, wo) = k_d / pi + k_s (n + 2) / (2 pi) max(0, cos a)^n, a the angle between
 mirror direction of wi. Energy conservation needs k_d + k_s <= 1 per channel: a scene that
 asks for more is refused, not clamped. Sampling picks the diffuse or the specular lobe in
 proportion to their mean albedos; ``pdf`` is the mixture density, so sample, eval and pdf agree.
+The reflectances are upsampled as Mitsuba's ``srgb`` texture does (spectral: the sRGB model at
+the ray's wavelengths; mono: the luminance); k_d + k_s <= 1 is checked on the rgb values given.
 
 .. code-block:: xml
 
@@ -26,7 +28,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf.props import ParameterError, fail, read_float, reject_unknown
+from mitsdf.props import ConstantColor, ParameterError, fail, read_float, reject_unknown
 
 PLUGIN = "phong"
 
@@ -58,6 +60,8 @@ class PhongBSDF(mi.BSDF):
         self._check_albedo("specular_reflectance", ks)
         self.exponent = read_float(props, PLUGIN, "exponent", 30.0, positive=True)
         self.ks = mi.Color3f(ks)
+        if kd is not None and not mi.is_rgb:  # _validate cannot read the RGB back here
+            self._check_sum("specular_reflectance", kd, ks)
         self._derive(*self._validate("specular_reflectance"))
         reject_unknown(props, PLUGIN, ["diffuse_reflectance", "specular_reflectance", "exponent"])
         self.m_components = [mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide,
@@ -74,25 +78,40 @@ class PhongBSDF(mi.BSDF):
         when their sum exceeds 1. Returns (k_d mean, k_s mean)."""
         ks = [round(float(self.ks[i][0]), 6) for i in range(3)]  # float32 read, legible
         self._check_albedo("specular_reflectance", ks)
-        if self.kd.is_spatially_varying():
-            kd, kd_max, kd_mean = None, float(self.kd.max()), float(self.kd.mean())
+        if self.kd.is_spatially_varying() or not mi.is_rgb:
+            # Outside RGB variants a constant k_d is stored upsampled (its luminance, or the
+            # coefficients of Mitsuba's sRGB model), not as RGB: bound it as a texture. Its RGB
+            # value was checked against k_s at load, in __init__.
+            kd, kd_max, kd_mean = None, float(self.kd.max()), float(dr.ravel(self.kd.mean())[0])
         else:
             value = self.kd.eval(dr.zeros(mi.SurfaceInteraction3f))
             kd = [round(float(value[i][0]), 6) for i in range(3)]
             self._check_albedo("diffuse_reflectance", kd)
             kd_max, kd_mean = max(kd), sum(kd) / 3
-        worst = [a + b for a, b in zip(kd, ks)] if kd is not None else [kd_max + max(ks)]
+        self._check_sum(named, kd if kd is not None else kd_max, ks)
+        return kd_mean, self._ks_mean(ks)
+
+    @staticmethod
+    def _ks_mean(ks):
+        """k_s's mean in the variant's spectrum, as k_d's ``mean()`` is."""
+        return ConstantColor(ks, emissive=False).mean()
+
+    @staticmethod
+    def _check_sum(named, kd, ks):
+        """k_d + k_s <= 1 per channel; ``kd`` a colour, or a float bound of a texture."""
+        worst = [a + b for a, b in zip(kd, ks)] if isinstance(kd, list) else [kd + max(ks)]
         if max(worst) > 1.0 + 1e-6:
             other = ({"specular_reflectance", "diffuse_reflectance"} - {named}).pop()
-            fail(PLUGIN, named, f"plus {other} exceeds 1 (k_d={kd or kd_max}, k_s={ks}): "
+            fail(PLUGIN, named, f"plus {other} exceeds 1 (k_d={kd}, k_s={ks}): "
                  "the BSDF would create energy")
-        return kd_mean, sum(ks) / 3
 
     def _derive(self, kd_mean, ks_mean):
         """The lobe choice probability, and a snapshot of the accepted values to restore after
         a refused edit. Opaque, so an edit changes values, not the kernel."""
         self.p_diffuse = dr.opaque(mi.Float, kd_mean / max(kd_mean + ks_mean, 1e-12))
         dr.make_opaque(self.ks)
+        # k_s in the variant's spectrum, upsampled as Mitsuba's srgb texture (a reflectance).
+        self._ks = ConstantColor([float(self.ks[i][0]) for i in range(3)], emissive=False)
         tex = mi.traverse(self.kd)
         self._accepted = (mi.Color3f(self.ks), {k: type(tex[k])(tex[k]) for k in tex.keys()})
 
@@ -106,7 +125,7 @@ class PhongBSDF(mi.BSDF):
 
     # ---- lobes -----------------------------------------------------------------------------
     def _kd(self, si, active):
-        return mi.Color3f(self.kd.eval(si, active))
+        return self.kd.eval(si, active)
 
     def _lobe_cos(self, wi, wo):
         mirror = mi.Vector3f(-wi.x, -wi.y, wi.z)
@@ -119,7 +138,8 @@ class PhongBSDF(mi.BSDF):
         c = self._lobe_cos(wi, wo)
         lobe = dr.power(c, self.exponent)
         n = self.exponent
-        f = self._kd(si, ok) * dr.inv_pi + self.ks * ((n + 2) * 0.5 * dr.inv_pi) * lobe
+        ks = self._ks.eval(si.wavelengths)
+        f = self._kd(si, ok) * dr.inv_pi + ks * ((n + 2) * 0.5 * dr.inv_pi) * lobe
         pdf = (self.p_diffuse * cos_o * dr.inv_pi
                + (1 - self.p_diffuse) * (n + 1) * 0.5 * dr.inv_pi * lobe)
         return dr.select(ok, f * cos_o, 0.0), dr.select(ok, pdf, 0.0)

@@ -23,6 +23,10 @@ ambient term, every light's BSDF-weighted radiance times a hard or soft shadow, 
                                   ("")
 ========================= ======= ===========================================================
 
+``ambient`` and ``fog_color`` are light, and are upsampled as Mitsuba upsamples an emitter's
+``<rgb>``: in spectral variants the sRGB model times the D65 illuminant, at each ray's
+wavelengths; in mono variants their luminance.
+
 The tracer settings are those of ``mitsdf.TracerSettings``. Lights are Mitsuba's own emitters read through ``sample_direction`` (``directional``, ``point``,
 ``spot``, ``area`` on native shapes, ...); environment emitters are the background instead.
 Native occluders cast hard shadows. The shadow ray leaves the surface offset along the normal
@@ -46,7 +50,7 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf import query
-from mitsdf.props import (fail, read_float, read_int, read_rgb, read_string,
+from mitsdf.props import (ConstantColor, fail, read_float, read_int, read_rgb, read_string,
                           read_tracer_settings, reject_unknown)
 from mitsdf.tracer import TracerSettings, hit_tolerance
 
@@ -85,6 +89,14 @@ class SDFPhong(mi.SamplingIntegrator):
                                        "fog_density", "fog_exponent", "fog_color", "aovs"]
                        + [f.name for f in fields(TracerSettings)])
         self._density = dr.opaque(mi.Float, self.fog_density)
+        self._upsample()
+
+    def _upsample(self):
+        """The ambient light and fog colour as emissions in the variant's spectrum (RGB, its
+        luminance, or D65-upsampled as Mitsuba does for an emitter's <rgb>)."""
+        self._ambient = ConstantColor([float(c[0]) for c in self.ambient], emissive=True)
+        self._fog_color = (None if self.fog_color is None else
+                           ConstantColor([float(c[0]) for c in self.fog_color], emissive=True))
 
     def aov_names(self):
         return [name for a in self.aovs for name in AOVS[a]]
@@ -93,12 +105,12 @@ class SDFPhong(mi.SamplingIntegrator):
     def background(self, scene, ray):
         env = scene.environment()
         if env is None:
-            return mi.Color3f(0.0)
+            return mi.UnpolarizedSpectrum(0.0)
         si = dr.zeros(mi.SurfaceInteraction3f)
         si.wi = -ray.d
         si.time = ray.time
         si.wavelengths = ray.wavelengths
-        return mi.Color3f(env.eval(si))
+        return mi.unpolarized_spectrum(env.eval(si))
 
     def shadow(self, scene, si, ds, active):
         """Fraction of the light that reaches ``si`` along ``ds`` (1: unshadowed)."""
@@ -127,7 +139,7 @@ class SDFPhong(mi.SamplingIntegrator):
         hit = si.is_valid()
         bsdf = si.bsdf(ray)
         ctx = mi.BSDFContext()
-        L = self.ambient * bsdf.eval_diffuse_reflectance(si, hit)
+        L = self._ambient.eval(si.wavelengths) * bsdf.eval_diffuse_reflectance(si, hit)
         for emitter in scene.emitters():
             if emitter.is_environment():
                 continue
@@ -135,13 +147,14 @@ class SDFPhong(mi.SamplingIntegrator):
             lit = hit & (ds.pdf > 0)
             f = bsdf.eval(ctx, si, si.to_local(ds.d), lit)
             # No shadow ray where the BSDF or the light gives nothing (the far side of a shape).
-            lit &= dr.any(mi.Color3f(f * radiance) > 0)
+            lit &= dr.any(mi.unpolarized_spectrum(f * radiance) > 0)
             L += dr.select(lit, f * radiance * self.shadow(scene, si, ds, lit), 0.0)
         background = self.background(scene, ray)
         L = dr.select(hit, L, background)
         if self.fog_density > 0:
             fog = dr.exp(-self._density * dr.power(dr.select(hit, si.t, dr.inf), self.fog_exponent))
-            far = self.fog_color if self.fog_color is not None else background
+            far = (self._fog_color.eval(ray.wavelengths) if self._fog_color is not None
+                   else background)
             L = L * fog + far * (1.0 - fog)
         aovs = []
         for a in self.aovs:
@@ -159,6 +172,7 @@ class SDFPhong(mi.SamplingIntegrator):
 
     def parameters_changed(self, keys=[]):
         dr.make_opaque(self.ambient, self._density)
+        self._upsample()
 
     def to_string(self):
         return (f"SDFPhong[shadows={self.shadows}, shadow_k={self.shadow_k}, "

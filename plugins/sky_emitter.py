@@ -5,6 +5,12 @@ it implements the sampling interface (uniform directions, pdf 1 / 4 pi) so that 
 ``path`` integrator can light a scene with it. Its picture follows ``ray.time``, set by the
 sensor's shutter (``shutter_open`` / ``shutter_close``).
 
+The pictures are painted in RGB. In spectral variants the colour parameters are upsampled as
+Mitsuba upsamples an emitter's ``<rgb>`` (sRGB model times D65) at each ray's wavelengths, a
+colour computed per ray (the firework's palette) is written on the three upsampled primaries,
+and ``sample_wavelengths`` samples D65 as Mitsuba's ``envmap`` does; in mono variants the
+radiance is the picture's luminance.
+
 Parameters common to the skies:
 
 =============== ========= ===================================================
@@ -21,7 +27,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf.props import check_value, read_float, read_rgb, read_transform, reject_unknown
+from mitsdf.props import (ConstantColor, check_value, d65, read_float, read_rgb,
+                          read_transform, reject_unknown, rgb_to_emission)
 
 # Infinite emitters have no scene bounds here (Python emitters get no set_scene call): the
 # sampled position sits this far along the direction, far outside any scene of ours.
@@ -55,20 +62,26 @@ class ProceduralSky(mi.Emitter):
         """The kernel's own copies of the parameters, always made in the same order, so an
         edit through mi.traverse changes values, not the kernel."""
         self.kf = {k: dr.opaque(mi.Float, float(v[0])) for k, v in self.floats.items()}
-        self.kc = {k: dr.opaque(mi.Color3f, [float(c[0]) for c in v]) for k, v in self.colors.items()}
+        # The colours upsampled as emissions (see mitsdf.props.ConstantColor).
+        self.kc = {k: ConstantColor([float(c[0]) for c in v], emissive=True)
+                   for k, v in self.colors.items()}
         m = np.array(self.to_world.matrix, dtype=np.float64).reshape(4, 4)
         self.k_to_local = mi.Transform4f(np.linalg.inv(m).astype(np.float32))
         dr.make_opaque(self.k_to_local)
 
-    def radiance(self, d_local, time):
+    def radiance(self, d_local, time, colors, to_spectrum):
+        """The sky's radiance toward ``d_local``: ``colors`` holds its colour parameters already
+        in the variant's spectrum, ``to_spectrum`` turns a colour computed in RGB into it."""
         raise NotImplementedError
 
-    def _eval_world(self, d, time):
+    def _eval_world(self, d, time, wavelengths, whitepoint=True):
         local = dr.normalize(self.k_to_local @ d)
-        return self.radiance(local, time + self.kf["time_offset"])
+        colors = {k: c.eval(wavelengths, whitepoint) for k, c in self.kc.items()}
+        return self.radiance(local, time + self.kf["time_offset"], colors,
+                             lambda rgb: rgb_to_emission(rgb, wavelengths, whitepoint))
 
     def eval(self, si, active=True):
-        return dr.select(active, self._eval_world(-si.wi, si.time), 0.0)
+        return dr.select(active, self._eval_world(-si.wi, si.time, si.wavelengths), 0.0)
 
     def sample_direction(self, it, sample, active=True):
         d = mi.warp.square_to_uniform_sphere(sample)
@@ -81,17 +94,26 @@ class ProceduralSky(mi.Emitter):
         ds.time = it.time
         ds.delta = mi.Bool(False)
         ds.emitter = mi.EmitterPtr(self)
-        weight = self._eval_world(d, it.time) * (4.0 * dr.pi)
+        weight = self._eval_world(d, it.time, it.wavelengths) * (4.0 * dr.pi)
         return ds, dr.select(active, weight, 0.0)
 
     def pdf_direction(self, it, ds, active=True):
         return dr.select(active, mi.Float(dr.inv_four_pi), 0.0)
 
     def eval_direction(self, it, ds, active=True):
-        return dr.select(active, self._eval_world(ds.d, it.time), 0.0)
+        return dr.select(active, self._eval_world(ds.d, it.time, it.wavelengths), 0.0)
 
     def sample_wavelengths(self, si, sample, active=True):
-        return mi.Color0f(), mi.Color3f(1.0)
+        """As Mitsuba's ``envmap``: in spectral variants wavelengths importance-sampled from the
+        D65 illuminant (stratified by ``sample_shifted``), weighted by the radiance toward
+        ``-si.wi`` over their density; elsewhere no wavelengths and the radiance itself."""
+        if mi.is_spectral:
+            wavelengths, weight = d65().sample_spectrum(si, mi.sample_shifted(sample), active)
+            # The D65 factor is in the sampling weight: the radiance without it (dividing it
+            # out would give 0 / 0 at a wavelength sampled just past the CIE range).
+            radiance = self._eval_world(-si.wi, si.time, wavelengths, whitepoint=False)
+            return wavelengths, dr.select(active, weight * radiance, 0.0)
+        return mi.Color0f(), dr.select(active, self._eval_world(-si.wi, si.time, None), 0.0)
 
     def traverse(self, cb):
         for k, v in {**self.floats, **self.colors}.items():
