@@ -38,16 +38,22 @@ def render_passes(scene, passes, time=None, on_pass=None):
 
 
 def write_image(image, sensor, path):
-    """PNG: sRGB 8-bit colour; EXR: float, every channel (alpha and AOVs included)."""
+    """PNG: sRGB 8-bit colour (luminance on mono variants); EXR: float, every channel (alpha
+    and AOVs included)."""
     channels = image.shape[2]
+    names = film_channels(sensor, channels)
+    mono = names[0] == "Y"
     if path.lower().endswith(".png"):
-        bmp = mi.Bitmap(np.ascontiguousarray(image[:, :, :3]), mi.Bitmap.PixelFormat.RGB)
-        bmp = bmp.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
-    elif channels == 3:
+        fmt, colour = (mi.Bitmap.PixelFormat.Y, 1) if mono else (mi.Bitmap.PixelFormat.RGB, 3)
+        bmp = mi.Bitmap(np.ascontiguousarray(image[:, :, :colour]), fmt)
+        bmp = bmp.convert(fmt, mi.Struct.Type.UInt8, srgb_gamma=True)
+    elif channels == 3 and not mono:
         bmp = mi.Bitmap(np.ascontiguousarray(image), mi.Bitmap.PixelFormat.RGB)
+    elif channels == 1:
+        bmp = mi.Bitmap(np.ascontiguousarray(image), mi.Bitmap.PixelFormat.Y)
     else:
         bmp = mi.Bitmap(np.ascontiguousarray(image), mi.Bitmap.PixelFormat.MultiChannel,
-                        channel_names=film_channels(sensor, channels))
+                        channel_names=names)
     bmp.write(path)
 
 

@@ -204,3 +204,16 @@ def test09_sdf_shape_in_a_shapegroup_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "sdf_sphere inside shapegroup 'g'" in err[0]
     assert not (tmp_path / "x.png").exists()
+
+
+def test10_mono_variant_writes_png_and_exr(tmp_path):
+    # A subprocess: the CLI switches the process's variant.
+    scene = os.path.join(os.path.dirname(__file__), "..", "scenes", "sphere_on_plane.xml")
+    for out in ("m.png", "m.exr"):
+        r = subprocess.run([sys.executable, "-m", "mitsdf.cli", "render", scene, "-o",
+                            str(tmp_path / out), "--variant", "llvm_ad_mono", "--spp", "1",
+                            "--quiet", "-D", "width=32", "-D", "height=18"],
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        img = np.array(mi.Bitmap(str(tmp_path / out)))
+        assert img.shape[:2] == (18, 32) and np.isfinite(img).all() and img.max() > 0

@@ -59,9 +59,11 @@ def checker_bitmap(n=8):
 
 
 def textured(value):
-    """A bitmap-textured parameter. SDF hits have uv = 0, so the test texture is uniform."""
-    return {"type": "bitmap", "bitmap": mi.Bitmap(np.full((2, 2, 3), value, np.float32)),
-            "filter_type": "nearest"}
+    """A bitmap-textured parameter: a checker of ``value`` and 0.6 ``value`` (uv on SDF hits
+    map it as on Mitsuba's sphere: tests/test_uv.py)."""
+    i, j = np.meshgrid(np.arange(4), np.arange(4), indexing="ij")
+    c = np.where((i + j) % 2 == 0, 1.0, 0.6)[..., None] * np.array(value, np.float32)
+    return {"type": "bitmap", "bitmap": mi.Bitmap(c.astype(np.float32)), "filter_type": "nearest"}
 
 
 ZOO = [
