@@ -23,9 +23,10 @@ import numpy as np
 from mitsdf_studies.reference import (box_t, distort, ellipsoid_t, march_first_root, plane_t,
                                       rays_at, sdf_sphere64, sdf_torus64, sphere_clear,
                                       sphere_t, unit)
+from mitsdf.tracer import TracerSettings
 from mitsdf_studies.rays import hits_and_steps
 
-STEP_CAP = 2 * 256   # two marches (the second after a graze) of the default max_steps
+STEP_CAP = TracerSettings().max_steps   # one march, grazes included, per ray and shape
 
 
 # ---- bounds and cases ------------------------------------------------------------------------
