@@ -17,7 +17,9 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf import shape_trace
+from mitsdf.broad_phase import BroadPhase
 from mitsdf.shape_record import ShapeRecord
+from mitsdf.shape_table import ShapeTable
 from mitsdf.tracer import TracerSettings, only_where
 
 
@@ -55,9 +57,44 @@ def _has_native(scene, shapes):
     return len(scene.shapes()) > len(shapes)
 
 
+# From this many box-bounded SDF shapes on, a scene is traced through the broad phase (one
+# compiled path per family of shapes, Mitsuba's BVH over their boxes); below it each shape
+# has its own march, which costs a few shapes nothing extra (docs/bench: "Many shapes").
+BROAD_PHASE_MIN = 8
+_broad_phases = []     # (shapes, BroadPhase) of the scenes traced last, newest first
+_CACHED = 4
+
+
+def broad_phase(shapes):
+    """The scene's ``BroadPhase``, or None where its shapes are few. An edit of a shape is
+    followed in place (the same arrays and proxy scene: nothing compiles again)."""
+    if sum(s.record.bound[0] == "box" for s in shapes) < BROAD_PHASE_MIN:
+        return None
+    for i, (cached, bp) in enumerate(_broad_phases):
+        if len(cached) == len(shapes) and all(a is b for a, b in zip(cached, shapes)):
+            _broad_phases.pop(i)
+            if bp.refresh():
+                _broad_phases.insert(0, (cached, bp))
+                return bp
+            break
+    bp = BroadPhase(ShapeTable(shapes))
+    _broad_phases.insert(0, (list(shapes), bp))
+    del _broad_phases[_CACHED:]
+    return bp
+
+
+def shape_changed(shape):
+    """Called by an SDF shape after an edit: the broad phases holding it follow the edit now,
+    outside any render's trace, so that the next render's kernel is the one it was."""
+    for i, (shapes, bp) in enumerate(list(_broad_phases)):
+        if any(s is shape for s in shapes) and not bp.refresh():
+            _broad_phases.remove((shapes, bp))
+
+
 def _nearest(scene, ray, active, settings):
     """Native preliminary hit, nearest t over all shapes, index of the nearest SDF shape
-    (``len(shapes)``: none) and the sphere-tracing steps spent per ray."""
+    (``len(shapes)``: none), the sphere-tracing steps spent per ray, the scene's SDF shapes
+    and its broad phase (None: few shapes)."""
     shapes = sdf_shapes(scene)
     if _has_native(scene, shapes):
         pi = scene.ray_intersect_preliminary(ray, active=active)
@@ -65,8 +102,12 @@ def _nearest(scene, ray, active, settings):
         pi = dr.zeros(mi.PreliminaryIntersection3f)
         pi.t = dr.inf
     t_best = dr.minimum(dr.select(pi.is_valid(), pi.t, dr.inf), ray.maxt)
-    winner = mi.UInt32(len(shapes))
+    bp = broad_phase(shapes)
+    winner = _count(shapes, bp)     # "no SDF shape"
     steps = mi.UInt32(0)
+    if bp is not None:
+        t_best, winner, steps = bp.nearest(ray, settings, t_best, winner, steps, active)
+        return pi, t_best, winner, steps, shapes, bp
     for k, shape in enumerate(shapes):
         # Each shape's march is clipped to the nearest hit so far: occluded shapes cost less.
         res = shape_trace.trace(shape.record, ray, settings, t_best, active)
@@ -74,7 +115,13 @@ def _nearest(scene, ray, active, settings):
         t_best = dr.select(closer, res.t, t_best)
         winner = dr.select(closer, k, winner)
         steps += res.steps
-    return pi, t_best, winner, steps, shapes
+    return pi, t_best, winner, steps, shapes, bp
+
+
+def _count(shapes, bp):
+    """The shape count (the winner index "none"), opaque where shapes are many: there the
+    count must not enter the kernel."""
+    return mi.UInt32(len(shapes)) if bp is None else dr.opaque(mi.UInt32, len(shapes))
 
 
 def _pointers(shapes, index, active):
@@ -87,9 +134,9 @@ def ray_intersect_preliminary(scene, ray, active=True, settings=None, **tracer_s
     """Like ``scene.ray_intersect_preliminary``: a ``mi.PreliminaryIntersection3f`` (t detached,
     ``shape`` the nearest shape). Pass it to ``compute_surface_interaction`` of this module."""
     settings = TracerSettings.make(settings, **tracer_settings)
-    pi, t, winner, _, shapes = _nearest(scene, ray, mi.Bool(active), settings)
+    pi, t, winner, _, shapes, bp = _nearest(scene, ray, mi.Bool(active), settings)
     if shapes:
-        sdf = winner < len(shapes)
+        sdf = winner < _count(shapes, bp)
         pi.t = dr.select(sdf, t, pi.t)
         pi.valid |= sdf
         pi.shape = dr.select(sdf, _pointers(shapes, winner, sdf), pi.shape)
@@ -117,8 +164,8 @@ def intersect_with_stats(scene, ray, active=True, settings=None, ray_flags=mi.Ra
     """``ray_intersect`` plus the sphere-tracing steps spent per ray (summed over shapes)."""
     settings = TracerSettings.make(settings, **tracer_settings)
     active = mi.Bool(active)
-    pi, t, winner, steps, shapes = _nearest(scene, ray, active, settings)
-    sdf = winner < len(shapes)
+    pi, t, winner, steps, shapes, bp = _nearest(scene, ray, active, settings)
+    sdf = winner < _count(shapes, bp)
     if _has_native(scene, shapes):
         native = active & ~sdf & pi.is_valid()
         si = pi.compute_surface_interaction(ray, ray_flags, native)
@@ -129,8 +176,11 @@ def intersect_with_stats(scene, ray, active=True, settings=None, ray_flags=mi.Ra
     if not shapes:
         return si, steps
     geometry = _no_geometry()
-    for k, shape in enumerate(shapes):
-        # Only the lanes this shape won pay for its gradient and uv (see tracer.only_where).
+    # Only the lanes a shape (or family) won pay for its gradient and uv (tracer.only_where).
+    if bp is not None:
+        geometry = bp.geometry(winner, sdf, lambda mine, rec, g: only_where(
+            mine, lambda *g: _geometry(rec, ray, t, settings), *g), geometry)
+    for k, shape in enumerate(shapes if bp is None else ()):
         geometry = only_where(winner == k, lambda *g: _geometry(shape.record, ray, t, settings),
                               *geometry)
     _fill(si, ray, t, geometry, _pointers(shapes, winner, sdf), sdf)
@@ -200,6 +250,9 @@ def ray_test(scene, ray, active=True, settings=None, **tracer_settings):
     active = mi.Bool(active)
     shapes = sdf_shapes(scene)
     blocked = scene.ray_test(ray, active) if _has_native(scene, shapes) else mi.Bool(False)
+    bp = broad_phase(shapes)
+    if bp is not None:
+        return bp.blocked(ray, settings, blocked, active)
     for shape in shapes:
         res = shape_trace.trace(shape.record, ray, settings, ray.maxt, active & ~blocked)
         blocked |= res.hit
@@ -214,6 +267,9 @@ def soft_shadow(scene, ray, k, max_steps, active=True, settings=None, **tracer_s
     shapes = sdf_shapes(scene)
     blocked = scene.ray_test(ray, active) if _has_native(scene, shapes) else mi.Bool(False)
     factor = dr.select(blocked, 0.0, 1.0)
+    bp = broad_phase(shapes)
+    if bp is not None:
+        return bp.soft_shadow(ray, k, max_steps, settings, factor, active)
     for shape in shapes:
         f, _ = shape_trace.soft_shadow(shape.record, ray, ray.maxt, k, max_steps, settings,
                                        active & (factor > 0))

@@ -36,6 +36,7 @@ class ShapeRecord:
     bound: tuple                    # where the surface lies
     shadow_bound: tuple             # where a soft shadow can be darker than 1
     uv: Optional[Callable] = None   # uv(q, params) -> (uv, dp_du, dp_dv), local; None: uv = 0
+    host: Optional[dict] = None     # name -> (Dr.Jit type, NumPy value) of params and values
 
     def local_distance(self, q):
         """Distance bound at the centred local point q (divide by L for a safe step)."""
@@ -63,13 +64,33 @@ def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix,
             + distortion.kernel_spec() + bound_spec + shadow_spec)
     values = opaque_values(spec)
     params = {name: values.pop(name) for name, _, _ in param_spec}
-    bound = _bound(values, "bound")
-    shadow = _bound(values, "shadow") if shadow_spec else bound
+    bound, shadow = bounds_of(values)
     record = ShapeRecord(kind, distance, exact if distortion.identity else None, params,
-                         distortion, values, bound, shadow, uv)
+                         distortion, values, bound, shadow, uv, _host(spec))
     world = [[sum(matrix[i][j] * p[j] for j in range(3)) + matrix[i][3] for i in range(3)]
              for p in corners]
     return record, world
+
+
+def _host(spec):
+    """The kernel values as NumPy too, so that tables of many shapes are stacked without
+    reading Dr.Jit arrays back (impossible inside a symbolic loop); a transform keeps its
+    inverse transpose as well."""
+    host = {}
+    for name, kind, value in spec:
+        if kind is mi.Transform4f:
+            m = np.array(value, np.float64).reshape(4, 4)
+            host[name] = (kind, np.stack([m, np.linalg.inv(m).T]).astype(np.float32))
+        else:
+            host[name] = (kind, np.asarray(value, np.float32))
+    return host
+
+
+def bounds_of(values):
+    """The clipping bound and the soft-shadow bound held in a record's ``values`` (also
+    gathered ones: ``mitsdf.shape_table``)."""
+    bound = _bound(values, "bound")
+    return bound, (_bound(values, "shadow") if "shadow_lo" in values else bound)
 
 
 def _bound(values, prefix):

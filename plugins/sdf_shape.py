@@ -38,7 +38,7 @@ import numpy as np
 from mitsdf.domain import Distortion
 from mitsdf.props import (ParameterError, check_finite, check_value, fail, read_float,
                           read_string, read_transform, read_vector, reject_unknown)
-from mitsdf.query import sdf_interaction, track
+from mitsdf.query import sdf_interaction, shape_changed, track
 from mitsdf.shape_record import make_record
 from mitsdf.tracer import TracerSettings
 from mitsdf import shape_trace
@@ -216,6 +216,7 @@ class SDFShape(mi.Mesh):
             return super().parameters_changed(keys)
         try:
             self._update()
+            shape_changed(self)
         except ParameterError:
             # A refused edit leaves every parameter as it was before it.
             for name, value in self._applied.items():

@@ -4,7 +4,6 @@ fills si.uv, si.dp_du and si.dp_dv. sdf_sphere and sdf_box agree with Mitsuba's 
 (finite differences) and uv lies where documented; and a checkerboard bitmap renders on
 sdf_sphere under sdf_path as on Mitsuba's sphere under path, within Monte Carlo error."""
 
-import drjit as dr
 import mitsuba as mi
 import numpy as np
 import pytest

@@ -1,0 +1,104 @@
+"""ShapeTable: a scene's SDF shapes grouped into families whose kernel values are gathered by
+index, so that the kernel's size depends on the kinds of shape in a scene, not on their count.
+
+A *family* is the set of a scene's shapes that one compiled path can trace: same primitive,
+same enabled distortion stages (and distorted axes), same closed form and parameterisation.
+Its shapes' record values (parameters, transform, centre, 1/L, distortion coefficients,
+bounds) are stacked into arrays of one entry per shape; ``Family.gather(i)`` returns a
+``ShapeRecord`` whose values are gathered at the per-lane index ``i``, which every kernel-layer
+function (``mitsdf.shape_trace``) traces like a single shape's record.
+
+The stacked values are kept as NumPy arrays and become Dr.Jit arrays afresh at each use:
+Dr.Jit orders a kernel's inputs by their creation, so arrays made once, at some render, would
+sit elsewhere among the inputs of later renders (whose sampler state is newer) and compile a
+second kernel; made at each use, they always sit in the same place.
+"""
+
+from dataclasses import dataclass, replace
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from mitsdf.shape_record import bounds_of
+
+
+def family_key(record):
+    d = record.distortion
+    return (record.kind, d.distorted, d.axes if not d.identity else "",
+            d.remap is not None, record.exact is not None, record.bound[0])
+
+
+def _array(kind, data):
+    """The Dr.Jit array of stacked NumPy data (one entry per shape, along axis 0)."""
+    if kind is mi.Transform4f:
+        t = mi.Transform4f()
+        t.matrix = mi.Matrix4f(*[[mi.Float(data[:, 0, i, j]) for j in range(4)] for i in range(4)])
+        t.inverse_transpose = mi.Matrix4f(*[[mi.Float(data[:, 1, i, j]) for j in range(4)]
+                                            for i in range(4)])
+        return t
+    if kind is mi.Float:
+        return mi.Float(data)
+    return kind(*[data[:, i] for i in range(3)])
+
+
+@dataclass
+class Family:
+    record: object          # a member's record: the functions and flags the family shares
+    members: list           # global indices (into ShapeTable.shapes) of its shapes
+    params: dict            # name -> (Dr.Jit type, stacked NumPy data)
+    values: dict            # name -> (Dr.Jit type, stacked NumPy data)
+
+    @classmethod
+    def of(cls, records, members):
+        first = records[0]
+
+        def stack(key):
+            return {name: (first.host[name][0], np.stack([r.host[name][1] for r in records]))
+                    for name in getattr(first, key)}
+        return cls(first, members, stack("params"), stack("values"))
+
+    def gather(self, index, active=True):
+        """The record of shape ``members[index]`` on each lane."""
+        g = {k: dr.gather(kind, _array(kind, data), index, active)
+             for k, (kind, data) in self.values.items()}
+        p = {k: dr.gather(kind, _array(kind, data), index, active)
+             for k, (kind, data) in self.params.items()}
+        bound, shadow = bounds_of(g)
+        return replace(self.record, params=p, values=g, bound=bound, shadow_bound=shadow)
+
+
+class ShapeTable:
+    """The SDF shapes of one scene (``shapes``, in the query's order) in families."""
+
+    def __init__(self, shapes):
+        self.shapes = list(shapes)
+        self.records = [s.record for s in self.shapes]
+        groups = {}
+        for i, r in enumerate(self.records):
+            groups.setdefault(family_key(r), []).append(i)
+        self.families = [Family.of([self.records[i] for i in m], m) for m in groups.values()]
+        self.family_of = np.zeros(len(self.shapes), np.uint32)   # global index -> family
+        self.local_of = np.zeros(len(self.shapes), np.uint32)    # global index -> member
+        for f, family in enumerate(self.families):
+            for j, i in enumerate(family.members):
+                self.family_of[i], self.local_of[i] = f, j
+
+    def indices(self):
+        """(family of, member index within its family) per global index, as Dr.Jit arrays."""
+        return mi.UInt32(self.family_of), mi.UInt32(self.local_of)
+
+    def refresh(self):
+        """Follow edits (shapes with new records): the global indices of the changed shapes,
+        or None where a shape changed family (a new table is needed)."""
+        records = [s.record for s in self.shapes]
+        changed = [i for i, (a, b) in enumerate(zip(self.records, records)) if a is not b]
+        if not changed:
+            return changed
+        if any(family_key(records[i]) != family_key(self.records[i]) for i in changed):
+            return None
+        self.records = records
+        for f in {int(self.family_of[i]) for i in changed}:
+            family = self.families[f]
+            self.families[f] = Family.of([records[i] for i in family.members], family.members)
+        return changed
