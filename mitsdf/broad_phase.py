@@ -54,9 +54,9 @@ class Proxies:
         self.keys = ("shadow_lo", "shadow_hi") if shadow else ("bound_lo", "bound_hi")
         scene = {"type": "scene"}
         self.members = []                 # global indices of the shapes with a proxy
-        for i, shape in enumerate(table.shapes):
-            if shape.record.bound[0] == "box":
-                scene[f"p{i}"] = {"type": "cube", "to_world": self._box(shape.record)}
+        for i, record in enumerate(table.records):
+            if record.bound[0] == "box":
+                scene[f"p{i}"] = {"type": "cube", "to_world": self._box(record)}
                 self.members.append(i)
         self.scene = mi.load_dict(scene)
         # pi.shape_index indexes scene.shapes(), which is not in the order given.
@@ -74,9 +74,9 @@ class Proxies:
         the box around them all)."""
         params = mi.traverse(self.scene)
         for i in changed:
-            if table.shapes[i].record.bound[0] != "box":
+            if table.records[i].bound[0] != "box":
                 continue
-            m = np.array(self._box(table.shapes[i].record).matrix, np.float64)
+            m = np.array(self._box(table.records[i]).matrix, np.float64)
             world = self.unit @ m[:3, :3].T + m[:3, 3]
             params[f"p{i}.vertex_positions"] = mi.Float(world.ravel().astype(np.float32))
         params.update()
@@ -145,7 +145,7 @@ class BroadPhase:
         self.table = table
         self.proxies = Proxies(table)
         self._shadow_proxies = None
-        self.slabs = [i for i, s in enumerate(table.shapes) if s.record.bound[0] == "slab"]
+        self.slabs = [i for i, r in enumerate(table.records) if r.bound[0] == "slab"]
         self.boxed = [f for f, fam in enumerate(table.families) if fam.record.bound[0] == "box"]
 
     @property
@@ -180,7 +180,7 @@ class BroadPhase:
         """The nearest hit over the table's shapes before ``t_best``: (t, winner, steps),
         ``winner`` a global index (unchanged where no shape is nearer)."""
         for i in self.slabs:
-            res = shape_trace.trace(self.table.shapes[i].record, ray, settings, t_best, active)
+            res = shape_trace.trace(self.table.records[i], ray, settings, t_best, active)
             closer = res.hit & (res.t < t_best)
             t_best = dr.select(closer, res.t, t_best)
             winner = dr.select(closer, i, winner)
@@ -202,7 +202,7 @@ class BroadPhase:
     def blocked(self, ray, settings, blocked, active):
         """Whether a shape of the table blocks ``ray`` within (0, ray.maxt)."""
         for i in self.slabs:
-            res = shape_trace.trace(self.table.shapes[i].record, ray, settings, ray.maxt,
+            res = shape_trace.trace(self.table.records[i], ray, settings, ray.maxt,
                                     active & ~blocked)
             blocked |= res.hit
 
@@ -219,7 +219,7 @@ class BroadPhase:
     def soft_shadow(self, ray, k_sharp, max_steps, settings, factor, active):
         """The darkest penumbra factor of the table's shapes along ``ray`` (0: blocked)."""
         for i in self.slabs:
-            f, _ = shape_trace.soft_shadow(self.table.shapes[i].record, ray, ray.maxt, k_sharp,
+            f, _ = shape_trace.soft_shadow(self.table.records[i], ray, ray.maxt, k_sharp,
                                            max_steps, settings, active & (factor > 0))
             factor = dr.minimum(factor, f)
 

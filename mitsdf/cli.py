@@ -1,7 +1,7 @@
 """The mitsdf command line: ``mitsdf render`` (and ``mitsdf bench``, ``mitsdf doctor``).
 
     mitsdf render SCENE.xml -o OUT.png|.exr [--spp N] [--time T] [--frames A:B:STEP]
-                  [-D name=value ...] [--variant llvm_ad_rgb]
+                  [-D name=value ...] [--variant llvm_ad_rgb] [--quality draft|preview|final]
 
 Rendering goes in passes of at most ``--pass-samples`` samples (pixels x spp per pass), so a
 3840x2160 image with many samples per pixel stays within memory; the passes are averaged.
@@ -63,6 +63,8 @@ def build_parser():
     r.add_argument("--pass-samples", type=int, default=DEFAULT_PASS_SAMPLES,
                    help="most samples (pixels x spp) in one pass")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--quality", choices=("draft", "preview", "final"),
+                   help="replace the mitsdf integrator's tracer settings by this preset")
     b = sub.add_parser("bench", help="the speed/accuracy study (mitsdf_studies.bench)")
     b.add_argument("--tiny", action="store_true", help="a quick run that only proves it works")
     b.add_argument("--out", required=True, metavar="DIR",
@@ -121,6 +123,15 @@ def check_render_args(args):
     check_output(args.output)
 
 
+def set_quality(scene, quality):
+    from mitsdf.tracer import TracerSettings
+    integrator = scene.integrator()
+    if not hasattr(integrator, "settings"):
+        raise CLIError(f"--quality needs a mitsdf integrator (sdf_phong, sdf_path); this scene "
+                       f"uses {integrator.class_name()}")
+    integrator.settings = TracerSettings.preset(quality)
+
+
 def render_command(args):
     check_render_args(args)
     import mitsdf
@@ -128,6 +139,8 @@ def render_command(args):
     from mitsdf.render import render_passes, split_passes, write_image
 
     scene = load_scene(args.scene, dict(args.defines))
+    if args.quality is not None:
+        set_quality(scene, args.quality)
     sensor = scene.sensors()[0]
     spp = args.spp or sensor.sampler().sample_count()
     size = sensor.film().crop_size()

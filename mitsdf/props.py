@@ -207,8 +207,12 @@ def read_int(props, plugin, name, default, minimum):
     return value
 
 
+TRACER_PROPERTIES = ["quality"] + [f.name for f in fields(TracerSettings)]
+
+
 def read_tracer_settings(props, plugin):
-    """Every field of ``TracerSettings`` is also an integrator property of the same name."""
+    """The integrator's tracer settings: the ``quality`` preset ("final" unless given), then
+    every field of ``TracerSettings`` given as a property of the same name."""
     values = {}
     for f in fields(TracerSettings):
         if f.name not in props:
@@ -227,6 +231,6 @@ def read_tracer_settings(props, plugin):
             fail(plugin, f.name, f"must be of type {type(f.default).__name__} (got {value!r})")
         values[f.name] = value
     try:
-        return TracerSettings(**values)
+        return TracerSettings.preset(read_string(props, plugin, "quality", "final"), **values)
     except SettingError as e:
         fail(plugin, e.setting, e.why)

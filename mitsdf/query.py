@@ -61,24 +61,25 @@ def _has_native(scene, shapes):
 # compiled path per family of shapes, Mitsuba's BVH over their boxes); below it each shape
 # has its own march, which costs a few shapes nothing extra (docs/bench: "Many shapes").
 BROAD_PHASE_MIN = 8
-_broad_phases = []     # (shapes, BroadPhase) of the scenes traced last, newest first
+_broad_phases = []     # (weak refs to shapes, BroadPhase) of the scenes traced last, newest first
 _CACHED = 4
 
 
 def broad_phase(shapes):
     """The scene's ``BroadPhase``, or None where its shapes are few. An edit of a shape is
-    followed in place (the same arrays and proxy scene: nothing compiles again)."""
+    followed in place (the same arrays and proxy scene: nothing compiles again). The cache
+    holds weak references: it keeps no deleted scene's shapes alive."""
     if sum(s.record.bound[0] == "box" for s in shapes) < BROAD_PHASE_MIN:
         return None
-    for i, (cached, bp) in enumerate(_broad_phases):
-        if len(cached) == len(shapes) and all(a is b for a, b in zip(cached, shapes)):
+    for i, (refs, bp) in enumerate(_broad_phases):
+        if len(refs) == len(shapes) and all(r() is s for r, s in zip(refs, shapes)):
             _broad_phases.pop(i)
             if bp.refresh():
-                _broad_phases.insert(0, (cached, bp))
+                _broad_phases.insert(0, (refs, bp))
                 return bp
             break
     bp = BroadPhase(ShapeTable(shapes))
-    _broad_phases.insert(0, (list(shapes), bp))
+    _broad_phases.insert(0, ([weakref.ref(s) for s in shapes], bp))
     del _broad_phases[_CACHED:]
     return bp
 
@@ -86,9 +87,9 @@ def broad_phase(shapes):
 def shape_changed(shape):
     """Called by an SDF shape after an edit: the broad phases holding it follow the edit now,
     outside any render's trace, so that the next render's kernel is the one it was."""
-    for i, (shapes, bp) in enumerate(list(_broad_phases)):
-        if any(s is shape for s in shapes) and not bp.refresh():
-            _broad_phases.remove((shapes, bp))
+    for refs, bp in list(_broad_phases):
+        if any(r() is shape for r in refs) and not bp.refresh():
+            _broad_phases.remove((refs, bp))
 
 
 def _nearest(scene, ray, active, settings):

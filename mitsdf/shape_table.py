@@ -14,6 +14,7 @@ sit elsewhere among the inputs of later renders (whose sampler state is newer) a
 second kernel; made at each use, they always sit in the same place.
 """
 
+import weakref
 from dataclasses import dataclass, replace
 
 import drjit as dr
@@ -69,17 +70,19 @@ class Family:
 
 
 class ShapeTable:
-    """The SDF shapes of one scene (``shapes``, in the query's order) in families."""
+    """The SDF shapes of one scene (in the query's order) in families; ``records[i]`` is
+    shape i's current record."""
 
     def __init__(self, shapes):
-        self.shapes = list(shapes)
-        self.records = [s.record for s in self.shapes]
+        # Weak references: a cached table must not keep a deleted scene's shapes alive.
+        self._shapes = [weakref.ref(s) for s in shapes]
+        self.records = [s.record for s in shapes]
         groups = {}
         for i, r in enumerate(self.records):
             groups.setdefault(family_key(r), []).append(i)
         self.families = [Family.of([self.records[i] for i in m], m) for m in groups.values()]
-        self.family_of = np.zeros(len(self.shapes), np.uint32)   # global index -> family
-        self.local_of = np.zeros(len(self.shapes), np.uint32)    # global index -> member
+        self.family_of = np.zeros(len(self.records), np.uint32)   # global index -> family
+        self.local_of = np.zeros(len(self.records), np.uint32)    # global index -> member
         for f, family in enumerate(self.families):
             for j, i in enumerate(family.members):
                 self.family_of[i], self.local_of[i] = f, j
@@ -90,8 +93,11 @@ class ShapeTable:
 
     def refresh(self):
         """Follow edits (shapes with new records): the global indices of the changed shapes,
-        or None where a shape changed family (a new table is needed)."""
-        records = [s.record for s in self.shapes]
+        or None where a shape changed family or is gone (a new table is needed)."""
+        shapes = [ref() for ref in self._shapes]
+        if any(s is None for s in shapes):
+            return None
+        records = [s.record for s in shapes]
         changed = [i for i, (a, b) in enumerate(zip(self.records, records)) if a is not b]
         if not changed:
             return changed

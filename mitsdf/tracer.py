@@ -124,6 +124,13 @@ class TracerSettings:
             bad("fd_step", f"must be > 0 (got {self.fd_step!r})")
 
     @classmethod
+    def preset(cls, quality, **overrides):
+        """The settings of a quality preset ("draft", "preview", "final"), then ``overrides``."""
+        if quality not in PRESETS:
+            raise SettingError("quality", f"must be one of {', '.join(PRESETS)} (got {quality!r})")
+        return cls.make(None, **{**PRESETS[quality], **overrides})
+
+    @classmethod
     def make(cls, settings=None, **overrides):
         if settings is None:
             settings = cls()
@@ -134,6 +141,16 @@ class TracerSettings:
         if not overrides:
             return settings
         return cls(**{**{f.name: getattr(settings, f.name) for f in fields(cls)}, **overrides})
+
+
+# Quality presets: three points of the measured speed/accuracy trade (``mitsdf bench``,
+# "Presets", measures each on its workloads). "final" is the defaults; "preview" loosens the
+# tolerance ten-fold and polishes once; "draft" also over-relaxes and stops polishing.
+PRESETS = {
+    "final": {},
+    "preview": {"epsilon": 1e-3, "newton_steps": 1, "max_steps": 512},
+    "draft": {"epsilon": 3e-3, "newton_steps": 0, "max_steps": 128, "relaxation": 1.5},
+}
 
 
 @dataclass

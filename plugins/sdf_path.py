@@ -8,7 +8,9 @@ by path replay as Mitsuba's ``prb``.
 ``rr_depth``              integer depth from which Russian roulette may end a path, >= 1 (5)
 ``hide_emitters``         boolean hide directly visible emitters: the environment turns
                                   black, area lights show what lies behind them (false)
-``max_steps``             integer sphere-tracing step cap per ray and shape (256)
+``quality``               string  tracer preset: "draft", "preview" or "final" ("final");
+                                  the settings below, where given, override it
+``max_steps``             integer sphere-tracing step cap per ray and shape (1024)
 ``epsilon``               float   relative hit tolerance (1e-4)
 ``relaxation``            float   over-relaxation factor in [1, 2) (1)
 ``newton_steps``          integer Newton polishing iterations after a hit (2)
@@ -36,14 +38,11 @@ with the geometry detached (no derivative with respect to shape parameters).
     </integrator>
 """
 
-from dataclasses import fields
-
 import drjit as dr
 import mitsuba as mi
 
 from mitsdf import query
-from mitsdf.props import fail, read_tracer_settings, reject_unknown
-from mitsdf.tracer import TracerSettings
+from mitsdf.props import TRACER_PROPERTIES, fail, read_tracer_settings, reject_unknown
 
 PLUGIN = "sdf_path"
 RBIntegrator = mi.ad.integrators.common.RBIntegrator
@@ -73,7 +72,7 @@ class SDFPath(RBIntegrator):
         super().__init__(props)  # max_depth, rr_depth; mi.SamplingIntegrator: hide_emitters
         self.settings = read_tracer_settings(props, PLUGIN)
         reject_unknown(props, PLUGIN, ["max_depth", "rr_depth", "hide_emitters"]
-                       + [f.name for f in fields(TracerSettings)])
+                       + TRACER_PROPERTIES)
 
     # ---- the pieces ------------------------------------------------------------------------
     def intersect(self, scene, ray, active):

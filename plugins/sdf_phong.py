@@ -10,7 +10,9 @@ ambient term, every light's BSDF-weighted radiance times a hard or soft shadow, 
 ``fog_exponent``          float   exponent of t in the fog factor, > 0 (3)
 ``fog_color``             rgb     colour fog fades to (default: the background along the
                                   ray; black reproduces the seed)
-``max_steps``             integer sphere-tracing step cap per ray and shape (256)
+``quality``               string  tracer preset: "draft", "preview" or "final" ("final");
+                                  the settings below, where given, override it
+``max_steps``             integer sphere-tracing step cap per ray and shape (1024)
 ``epsilon``               float   relative hit tolerance (1e-4)
 ``relaxation``            float   over-relaxation factor in [1, 2) (1)
 ``newton_steps``          integer Newton polishing iterations after a hit (2)
@@ -44,15 +46,14 @@ light's sample from there; it stops short of the light's own surface. The seed's
     </integrator>
 """
 
-from dataclasses import fields
-
 import drjit as dr
 import mitsuba as mi
 
 from mitsdf import query
 from mitsdf.props import (ConstantColor, fail, read_float, read_int, read_rgb, read_string,
-                          read_tracer_settings, reject_unknown)
-from mitsdf.tracer import TracerSettings, hit_tolerance
+                          read_tracer_settings, reject_unknown,
+                          TRACER_PROPERTIES)
+from mitsdf.tracer import hit_tolerance
 
 PLUGIN = "sdf_phong"
 SHADOWS = ("none", "hard", "soft")
@@ -87,7 +88,7 @@ class SDFPhong(mi.SamplingIntegrator):
         self.aovs = aovs
         reject_unknown(props, PLUGIN, ["ambient", "shadows", "shadow_k", "shadow_max_steps",
                                        "fog_density", "fog_exponent", "fog_color", "aovs"]
-                       + [f.name for f in fields(TracerSettings)])
+                       + TRACER_PROPERTIES)
         self._density = dr.opaque(mi.Float, self.fog_density)
         self._upsample()
 

@@ -33,6 +33,8 @@ def render(path, out, width, height, spp):
     text = open(path).read()
     defines = {k: v for k, v in defines.items() if f'name="{k}"' in text}
     scene = mi.load_file(path, **defines)
+    # Path-traced scenes ask for more samples than the gallery's default: take the larger.
+    spp = max(spp, scene.sensors()[0].sampler().sample_count())
     size = scene.sensors()[0].film().crop_size()
     image = render_passes(scene, split_passes(int(size[0]) * int(size[1]), spp, 1 << 22))
     write_image(image, scene.sensors()[0], out)

@@ -217,3 +217,23 @@ def test10_mono_variant_writes_png_and_exr(tmp_path):
         assert r.returncode == 0, r.stderr
         img = np.array(mi.Bitmap(str(tmp_path / out)))
         assert img.shape[:2] == (18, 32) and np.isfinite(img).all() and img.max() > 0
+
+
+def test11_quality_presets(tmp_path, capsys):
+    scene = os.path.join(os.path.dirname(__file__), "..", "scenes", "sphere_on_plane.xml")
+    images = {}
+    for q in ("draft", "final"):
+        out = str(tmp_path / f"{q}.exr")
+        assert cli.main(["render", scene, "-o", out, "--spp", "1", "--quiet", "--quality", q,
+                         "-D", "width=48", "-D", "height=27"]) == 0
+        images[q] = np.array(mi.Bitmap(out))
+    # Draft differs (looser tolerance, no polish) but stays close to final.
+    diff = np.abs(images["draft"] - images["final"])
+    assert 0 < diff.mean() < 0.02
+    assert cli.main(["render", scene, "-o", str(tmp_path / "x.png"), "--quality", "fast"]) == 2
+    path = tmp_path / "native.xml"
+    path.write_text('<scene version="3.0.0"><integrator type="path"/><shape type="sdf_sphere"/>'
+                    '</scene>')
+    assert cli.main(["render", str(path), "-o", str(tmp_path / "y.png"), "--quiet",
+                     "--quality", "draft"]) == 2
+    assert "needs a mitsdf integrator" in capsys.readouterr().err

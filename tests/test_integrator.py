@@ -139,3 +139,16 @@ def test08_bad_integrator_parameters(extra, param):
     with pytest.raises(Exception) as e:
         mi.load_dict(dict({"type": "sdf_phong"}, **extra))
     assert "sdf_phong" in str(e.value) and param in str(e.value), str(e.value)
+
+
+def test_quality_presets_are_tracer_settings():
+    from mitsdf.tracer import PRESETS, TracerSettings
+    for name in ("draft", "preview", "final"):
+        for kind in ("sdf_phong", "sdf_path"):
+            integ = mi.load_dict({"type": kind, "quality": name})
+            assert integ.settings == TracerSettings.make(None, **PRESETS[name])
+    # Settings given beside a preset override it.
+    integ = mi.load_dict({"type": "sdf_phong", "quality": "draft", "max_steps": 64})
+    assert integ.settings.max_steps == 64 and integ.settings.newton_steps == 0
+    with pytest.raises(Exception, match="sdf_path: parameter 'quality'"):
+        mi.load_dict({"type": "sdf_path", "quality": "fast"})
