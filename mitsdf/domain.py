@@ -26,11 +26,13 @@ class Distortion:
     factor are worked out from. ``kernel_spec`` lists the values its kernel reads (only the
     enabled stages'); ``apply`` maps a point with those values."""
 
-    def __init__(self, alpha=0.0, beta=0.0, axes="xyz", remap=None):
+    def __init__(self, alpha=0.0, beta=0.0, axes="xyz", remap=None, distorted=False):
+        """``distorted=True`` keeps the sin/cos stage in the kernels at beta = 0 too (a shape
+        whose alpha or beta has gradients enabled: the derivative in beta is not 0 there)."""
         self.alpha, self.beta, self.axes = float(alpha), float(beta), axes
         self.remap = None if remap is None else tuple(float(v) for v in remap)
         self.index = [AXES.index(a) for a in axes]
-        self.distorted = self.beta != 0.0
+        self.distorted = self.beta != 0.0 or distorted
         if self.remap is not None:
             gamma, delta, epsilon = self.remap
             self.scale = (epsilon - delta) / (2.0 * gamma)   # k
@@ -56,6 +58,35 @@ class Distortion:
         if self.remap is not None:
             spec += [("remap_scale", mi.Float, self.scale), ("remap_shift", mi.Float, self.shift)]
         return spec
+
+    def attached_values(self, source):
+        """The kernel values of ``kernel_spec`` plus ``inv_lipschitz``, computed with Dr.Jit
+        ops from the traversable values ``source`` (name -> Dr.Jit value, possibly attached):
+        the same formulas as ``__init__`` and ``lipschitz``, so their derivatives are right.
+        Returns name -> a function making the value (made only where it is needed)."""
+        out = {}
+        L = []
+        if self.distorted:
+            out["distort_alpha"] = lambda: source["distort_alpha"]
+            out["distort_beta"] = lambda: source["distort_beta"]
+            L.append(lambda: 1.0 + math.sqrt(len(self.index)) * dr.abs(
+                source["distort_alpha"] * source["distort_beta"]))
+        if self.remap is not None:
+            def scale():
+                return ((source["remap_epsilon"] - source["remap_delta"])
+                        / (2.0 * source["remap_gamma"]))
+            out["remap_scale"] = scale
+            out["remap_shift"] = lambda: scale() * source["remap_gamma"] + source["remap_delta"]
+            L.append(lambda: dr.abs(scale()) if len(self.index) == 3
+                     else dr.maximum(1.0, dr.abs(scale())))
+
+        def inv_lipschitz():
+            v = mi.Float(1.0)
+            for f in L:
+                v = v * f()
+            return dr.rcp(v)
+        out["inv_lipschitz"] = inv_lipschitz
+        return out
 
     def apply(self, q, k):
         """The mapped point; ``k`` holds the opaque values of ``kernel_spec``."""

@@ -9,6 +9,13 @@ SDF shapes are recognised by the ``ShapeRecord`` they carry (``shape.record``), 
 needs nothing from the plugin layer. Native preliminary hits are turned into interactions only
 on the lanes a native shape won: a carrier lane given to ``compute_surface_interaction`` would
 come back as garbage.
+
+Gradients: marches are detached; where AD is wanted (a shape parameter or the ray with
+gradients enabled, outside ``dr.suspend_grad``) each SDF hit is re-attached by implicit
+differentiation (``shape_trace.attach_hit``), else nothing of it reaches the kernels.
+Intersections with SDF parameters or the ray attached trace each shape on its own, never
+through the broad phase (its gathered arrays are detached); ``ray_test`` and ``soft_shadow``
+are detached (their rays too) and keep it.
 """
 
 import weakref
@@ -18,7 +25,7 @@ import mitsuba as mi
 
 from mitsdf import shape_trace
 from mitsdf.broad_phase import BroadPhase
-from mitsdf.shape_record import ShapeRecord
+from mitsdf.shape_record import ShapeRecord, attached, has_gradients
 from mitsdf.shape_table import ShapeTable
 from mitsdf.tracer import TracerSettings, only_where
 
@@ -92,18 +99,57 @@ def shape_changed(shape):
             _broad_phases.remove((refs, bp))
 
 
-def _nearest(scene, ray, active, settings):
+def _any_attached(shapes):
+    """Whether a parameter of one of ``shapes`` has gradients enabled."""
+    return any(has_gradients(s.record) for s in shapes)
+
+
+def _attachments(shapes, ray, ray_flags):
+    """Per shape, the record its hits are attached with (``shape_record.attached``, or the
+    record itself where only the ray carries gradients; None: nothing to attach), or None
+    where no AD is wanted at all."""
+    ray_ad = dr.grad_enabled(ray.o, ray.d)
+    detach_shape = (int(ray_flags) & int(mi.RayFlags.DetachShape)) != 0
+    out = []
+    for s in shapes:
+        a = None if detach_shape else attached(s.record)
+        out.append(a if a is not None else (s.record if ray_ad else None))
+    return out if any(a is not None for a in out) else None
+
+
+def _attach(shapes, records, ray, t, winner, geometry, ray_flags):
+    """The attached t, p and geometry of the SDF hits (``shape_trace.attach_hit`` on the lanes
+    each shape won), their primal values those of the detached hit."""
+    follow = (int(ray_flags) & int(mi.RayFlags.FollowShape)) != 0
+    t_out, p_out = mi.Float(t), dr.fma(ray.d, t, ray.o)
+    geometry = list(geometry)
+    for k, (shape, arecord) in enumerate(zip(shapes, records)):
+        if arecord is None:
+            continue
+        mine = winner == k
+        tk, pk, gk = shape_trace.attach_hit(shape.record, arecord, ray, dr.select(mine, t, 0.0),
+                                            geometry, follow)
+        t_out = dr.select(mine, tk, t_out)
+        p_out = dr.select(mine, pk, p_out)
+        geometry = [dr.select(mine, a, b) for a, b in zip(gk, geometry)]
+    return t_out, p_out, tuple(geometry)
+
+
+def _nearest(scene, ray, active, settings, per_shape=None):
     """Native preliminary hit, nearest t over all shapes, index of the nearest SDF shape
     (``len(shapes)``: none), the sphere-tracing steps spent per ray, the scene's SDF shapes
-    and its broad phase (None: few shapes)."""
+    and its broad phase (None: few shapes, or ``per_shape``, or else a parameter with
+    gradients enabled: see the module docstring)."""
     shapes = sdf_shapes(scene)
+    if per_shape is None:
+        per_shape = _any_attached(shapes)
     if _has_native(scene, shapes):
         pi = scene.ray_intersect_preliminary(ray, active=active)
     else:   # no native shape to ask: no native intersection call
         pi = dr.zeros(mi.PreliminaryIntersection3f)
         pi.t = dr.inf
     t_best = dr.minimum(dr.select(pi.is_valid(), pi.t, dr.inf), ray.maxt)
-    bp = broad_phase(shapes)
+    bp = None if per_shape else broad_phase(shapes)
     winner = _count(shapes, bp)     # "no SDF shape"
     steps = mi.UInt32(0)
     if bp is not None:
@@ -135,6 +181,7 @@ def ray_intersect_preliminary(scene, ray, active=True, settings=None, **tracer_s
     """Like ``scene.ray_intersect_preliminary``: a ``mi.PreliminaryIntersection3f`` (t detached,
     ``shape`` the nearest shape). Pass it to ``compute_surface_interaction`` of this module."""
     settings = TracerSettings.make(settings, **tracer_settings)
+    ray = shape_trace.detached(ray)
     pi, t, winner, _, shapes, bp = _nearest(scene, ray, mi.Bool(active), settings)
     if shapes:
         sdf = winner < _count(shapes, bp)
@@ -165,11 +212,14 @@ def intersect_with_stats(scene, ray, active=True, settings=None, ray_flags=mi.Ra
     """``ray_intersect`` plus the sphere-tracing steps spent per ray (summed over shapes)."""
     settings = TracerSettings.make(settings, **tracer_settings)
     active = mi.Bool(active)
-    pi, t, winner, steps, shapes, bp = _nearest(scene, ray, active, settings)
+    records = _attachments(sdf_shapes(scene), ray, ray_flags)
+    ray_in, ray = ray, shape_trace.detached(ray)
+    pi, t, winner, steps, shapes, bp = _nearest(scene, ray, active, settings,
+                                                per_shape=records is not None)
     sdf = winner < _count(shapes, bp)
     if _has_native(scene, shapes):
         native = active & ~sdf & pi.is_valid()
-        si = pi.compute_surface_interaction(ray, ray_flags, native)
+        si = pi.compute_surface_interaction(ray_in, ray_flags, native)
         si.t = dr.select(native, si.t, dr.inf)
     else:
         si = dr.zeros(mi.SurfaceInteraction3f)
@@ -184,21 +234,32 @@ def intersect_with_stats(scene, ray, active=True, settings=None, ray_flags=mi.Ra
     for k, shape in enumerate(shapes if bp is None else ()):
         geometry = only_where(winner == k, lambda *g: _geometry(shape.record, ray, t, settings),
                               *geometry)
-    _fill(si, ray, t, geometry, _pointers(shapes, winner, sdf), sdf)
-    si.wi = dr.select(si.is_valid(), si.to_local(-ray.d), -ray.d)
+    p = None
+    if records is not None:
+        t, p, geometry = _attach(shapes, records, ray_in, t, winner, geometry, ray_flags)
+    _fill(si, ray_in, t, geometry, _pointers(shapes, winner, sdf), sdf, p)
+    si.wi = dr.select(si.is_valid(), si.to_local(-ray_in.d), -ray_in.d)
     return si, steps
 
 
-def sdf_interaction(shape, ray, t, active, settings=None):
-    """The interaction of one SDF shape hit at ``t`` (where ``active``)."""
+def sdf_interaction(shape, ray, t, active, settings=None, ray_flags=mi.RayFlags.All):
+    """The interaction of one SDF shape hit at ``t`` (where ``active``), attached as
+    ``ray_intersect``'s."""
     settings = TracerSettings.make(settings)
     active = mi.Bool(active)
+    records = _attachments([shape], ray, ray_flags)
+    ray_in, ray = ray, shape_trace.detached(ray)
+    t = dr.detach(t)
     geometry = only_where(active, lambda *g: _geometry(shape.record, ray, t, settings),
                           *_no_geometry())
+    p = None
+    if records is not None:
+        winner = dr.select(active, mi.UInt32(0), mi.UInt32(1))
+        t, p, geometry = _attach([shape], records, ray_in, t, winner, geometry, ray_flags)
     si = dr.zeros(mi.SurfaceInteraction3f)
     si.t = dr.inf
-    _fill(si, ray, t, geometry, mi.ShapePtr(shape), active)
-    si.wi = dr.select(active, si.to_local(-ray.d), -ray.d)
+    _fill(si, ray_in, t, geometry, mi.ShapePtr(shape), active, p)
+    si.wi = dr.select(active, si.to_local(-ray_in.d), -ray_in.d)
     return si
 
 
@@ -217,9 +278,9 @@ def _geometry(record, ray, t, settings):
     return n, uv, dp_du, dp_dv
 
 
-def _fill(si, ray, t, geometry, ptr, sdf):
+def _fill(si, ray, t, geometry, ptr, sdf, p=None):
     """Write an SDF hit's fields into ``si`` on the lanes ``sdf``. ``geometry``: the normal,
-    uv, dp_du and dp_dv of ``_geometry``.
+    uv, dp_du and dp_dv of ``_geometry``; ``p``: the point (default o + t d).
 
     The shading frame is built as Mitsuba's shapes build theirs: n, and s the part of dp_du
     orthogonal to n, normalised (so anisotropic BSDFs orient as on native shapes); where
@@ -232,7 +293,7 @@ def _fill(si, ray, t, geometry, ptr, sdf):
     frame.s = dr.select(oriented, s * dr.rsqrt(dr.select(oriented, s2, 1.0)), frame.s)
     frame.t = dr.select(oriented, dr.cross(n, frame.s), frame.t)
     si.t = dr.select(sdf, t, si.t)
-    si.p = dr.select(sdf, dr.fma(ray.d, t, ray.o), si.p)
+    si.p = dr.select(sdf, dr.fma(ray.d, t, ray.o) if p is None else p, si.p)
     si.n = dr.select(sdf, n, si.n)
     for name in ("s", "t", "n"):
         setattr(si.sh_frame, name, dr.select(sdf, getattr(frame, name), getattr(si.sh_frame, name)))
@@ -249,6 +310,7 @@ def ray_test(scene, ray, active=True, settings=None, **tracer_settings):
     """Like ``scene.ray_test``: whether anything blocks ``ray`` within (0, ray.maxt)."""
     settings = TracerSettings.make(settings, **tracer_settings)
     active = mi.Bool(active)
+    ray = shape_trace.detached(ray)
     shapes = sdf_shapes(scene)
     blocked = scene.ray_test(ray, active) if _has_native(scene, shapes) else mi.Bool(False)
     bp = broad_phase(shapes)
@@ -265,6 +327,7 @@ def soft_shadow(scene, ray, k, max_steps, active=True, settings=None, **tracer_s
     shapes cast hard shadows), else the darkest of the SDF shapes' soft shadows."""
     settings = TracerSettings.make(settings, **tracer_settings)
     active = mi.Bool(active)
+    ray = shape_trace.detached(ray)
     shapes = sdf_shapes(scene)
     blocked = scene.ray_test(ray, active) if _has_native(scene, shapes) else mi.Bool(False)
     factor = dr.select(blocked, 0.0, 1.0)

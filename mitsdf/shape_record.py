@@ -8,14 +8,22 @@ reads and validates properties and makes a new record on every edit; the kernel 
 (``mitsdf.shape_trace``) traces records. All of a record's kernel values are opaque and made in
 one fixed order (``mitsdf.kernel_data``).
 
+Gradients: the kernel values are detached (the march reads them). ``attached(record)`` gives
+the record with each value re-attached, ``dr.replace_grad(opaque value, attached value)``, to
+the traversable value it was made from (``sources``: the shape's ``mi.traverse`` values),
+derived values (to_local, 1/L, the remap's scale and shift) recomputed from them with Dr.Jit
+ops; it is made per query, as a derived value's graph edges are consumed by each AD
+traversal. Only the hit's implicit-differentiation step (``shape_trace.attach_hit``) reads it.
+
 Conventions: ``q`` is the centred local point, (inverse of to_world)(p) - center; bounds are
 in that frame: ("box", lo, hi) or ("slab", unit normal, lo, hi).
 """
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Optional
 
+import drjit as dr
 import mitsuba as mi
 import numpy as np
 
@@ -37,6 +45,7 @@ class ShapeRecord:
     shadow_bound: tuple             # where a soft shadow can be darker than 1
     uv: Optional[Callable] = None   # uv(q, params) -> (uv, dp_du, dp_dv), local; None: uv = 0
     host: Optional[dict] = None     # name -> (Dr.Jit type, NumPy value) of params and values
+    sources: Optional[dict] = None  # name -> the traversable value (possibly attached)
 
     def local_distance(self, q):
         """Distance bound at the centred local point q (divide by L for a safe step)."""
@@ -44,7 +53,7 @@ class ShapeRecord:
 
 
 def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix, distortion,
-                uv=None):
+                uv=None, sources=None):
     """The record of a shape, and its world bounding-box corners (the carrier's vertices).
 
     ``param_spec``: (name, Dr.Jit type, value) of the primitive's parameters, in a fixed order;
@@ -52,7 +61,9 @@ def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix,
     primitive; ``matrix``: to_world as 4x4 Python floats; ``distortion``: a ``Distortion``;
     ``uv``: the parameterisation uv(q, params) -> (uv, dp_du, dp_dv) in the local frame, or
     None (the shape has none: its hits get uv = 0). Values it reads beyond the distance's
-    (e.g. the plane's ``uv_scale``) belong in ``param_spec``.
+    (e.g. the plane's ``uv_scale``) belong in ``param_spec``. ``sources``: the traversable
+    values the kernel values are made from (primitive parameters, ``center``, ``to_world``,
+    the distortion's and remap's), which ``attached`` re-attaches them to.
     """
     m = np.array(matrix, dtype=np.float64)
     bound_spec, shadow_spec, corners = _bounds(local_bounds, distortion, center)
@@ -66,10 +77,46 @@ def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix,
     params = {name: values.pop(name) for name, _, _ in param_spec}
     bound, shadow = bounds_of(values)
     record = ShapeRecord(kind, distance, exact if distortion.identity else None, params,
-                         distortion, values, bound, shadow, uv, _host(spec))
+                         distortion, values, bound, shadow, uv, _host(spec),
+                         None if sources is None else dict(sources))
     world = [[sum(matrix[i][j] * p[j] for j in range(3)) + matrix[i][3] for i in range(3)]
              for p in corners]
     return record, world
+
+
+def has_gradients(record):
+    """Whether one of the record's sources has gradients enabled (False under
+    ``dr.suspend_grad``)."""
+    return bool(record.sources) and dr.grad_enabled(*record.sources.values())
+
+
+def attached(record):
+    """The record with its kernel values re-attached to ``record.sources`` (see the module
+    docstring), or None where no source has gradients enabled (nor under
+    ``dr.suspend_grad``): the primal path never makes one. Bounds stay detached (they only
+    clip the detached march)."""
+    if not has_gradients(record):
+        return None
+    src = record.sources
+    make = {name: (lambda name=name: src[name]) for name in record.params}
+    make["center"] = lambda: src["center"]
+    make["to_world"] = lambda: src["to_world"]
+    make["to_local"] = lambda: src["to_world"].inverse()
+    make.update(record.distortion.attached_values(src))
+    needs = {"to_local": ("to_world",), "inv_lipschitz": tuple(k for k in src if k.startswith(
+        ("distort_", "remap_"))), "remap_scale": ("remap_gamma", "remap_delta", "remap_epsilon"),
+        "remap_shift": ("remap_gamma", "remap_delta", "remap_epsilon")}
+
+    def attach(values):
+        out = {}
+        for name, value in values.items():
+            deps = needs.get(name, (name,))
+            if name in make and any(dr.grad_enabled(src[d]) for d in deps if d in src):
+                value = dr.replace_grad(value, type(value)(make[name]()))
+            out[name] = value
+        return out
+
+    return replace(record, params=attach(record.params), values=attach(record.values))
 
 
 def _host(spec):

@@ -2,6 +2,9 @@
 halves of a shape's ``ray_intersect_preliminary`` and ``compute_surface_interaction`` (the hit
 geometry: normal, uv), and the soft-shadow march.
 
+Gradients: the march is detached (it reads the record's detached values and a detached copy
+of the ray). Where AD is wanted, ``attach_hit`` attaches a hit by implicit differentiation.
+
 Conventions: rays are world rays; each shape is traced in its centred local frame (where
 floats keep the most precision) with the world ray parameter t, so hits of different shapes
 compare directly.
@@ -13,6 +16,19 @@ import mitsuba as mi
 from mitsdf import bounds
 from mitsdf.shadow import soft_shadow as march_soft_shadow
 from mitsdf.tracer import TraceResult, sphere_trace
+
+
+# Relative step of the attached normal's central differences (see ``attach_hit``).
+NORMAL_FD = 1e-3
+
+
+def detached(ray):
+    """``ray`` itself, or a detached copy where its origin, direction or maxt carry
+    gradients: the symbolic marches must not see an attached variable."""
+    if not dr.grad_enabled(ray.o, ray.d, ray.maxt):
+        return ray
+    return mi.Ray3f(dr.detach(ray.o), dr.detach(ray.d), dr.detach(ray.maxt), ray.time,
+                    ray.wavelengths)
 
 
 def local_ray(record, ray):
@@ -34,6 +50,7 @@ def _step_scale(record, d, settings):
 def trace(record, ray, settings, tmax, active=True):
     """Nearest hit of ``ray`` in (0, tmax]: a ``TraceResult``, t in world units. Detached:
     nothing here records an AD graph."""
+    ray = detached(ray)
     o, d = local_ray(record, ray)
     if record.exact is not None:
         t = record.exact(o, d, record.params)
@@ -46,30 +63,99 @@ def trace(record, ray, settings, tmax, active=True):
 
 
 def soft_shadow(record, ray, tmax, k, max_steps, settings, active=True):
-    """Penumbra factor in [0, 1] (0: blocked) of the shape along a shadow ray, and steps."""
+    """Penumbra factor in [0, 1] (0: blocked) of the shape along a shadow ray, and steps
+    (detached)."""
+    ray = detached(ray)
     o, d = local_ray(record, ray)
     t0, t1 = clip(record.shadow_bound, o, d)
     return march_soft_shadow(record.local_distance, o, d, t0, dr.minimum(t1, tmax),
                              _step_scale(record, d, settings), k, max_steps, settings, active)
 
 
-def normal(record, ray, t, settings=None):
-    """Unit world normal at o + t d, pointing out of the solid: the exact gradient by AD, or
-    central differences when ``settings.normals == "fd"`` (measured in the benchmark)."""
-    o, d = local_ray(record, ray)
-    q = dr.detach(dr.fma(d, t, o))
+AXES = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
+
+
+def local_gradient(record, q, settings=None):
+    """The gradient of the record's distance at the local point q, detached: by reverse-mode
+    AD on a detached copy of q (the record's values are detached too, so no gradient leaks
+    into a parameter), or central differences when ``settings.normals == "fd"``."""
+    q = dr.detach(q)
     if settings is not None and settings.normals == "fd":
         h = settings.fd_step
-        g = mi.Vector3f([record.local_distance(q + h * e) - record.local_distance(q - h * e)
-                         for e in (mi.Vector3f(1, 0, 0), mi.Vector3f(0, 1, 0),
-                                   mi.Vector3f(0, 0, 1))])
-    else:
-        with dr.resume_grad():
-            dr.enable_grad(q)
-            f = record.local_distance(q)
-            dr.backward_from(f)
-            g = dr.detach(dr.grad(q))
+        return mi.Vector3f([record.local_distance(q + h * mi.Vector3f(e))
+                            - record.local_distance(q - h * mi.Vector3f(e)) for e in AXES])
+    with dr.resume_grad():
+        dr.enable_grad(q)
+        f = record.local_distance(q)
+        dr.backward_from(f)
+        return dr.detach(dr.grad(q))
+
+
+def normal(record, ray, t, settings=None):
+    """Unit world normal at o + t d, pointing out of the solid: the exact gradient by AD, or
+    central differences when ``settings.normals == "fd"`` (measured in the benchmark).
+    Detached."""
+    o, d = local_ray(record, ray)
+    g = local_gradient(record, dr.fma(d, t, o), settings)
     return dr.normalize(mi.Vector3f(record.values["to_world"] @ mi.Normal3f(g)))
+
+
+def attach_hit(record, arecord, ray, t, geometry, follow_shape=False):
+    """A hit at the detached ``t`` re-attached by implicit differentiation: attached ``t``,
+    ``p`` and geometry (normal, uv, dp_du, dp_dv, as ``mitsdf.query._geometry``), whose primal
+    values are exactly the detached ones (``geometry``, t and o + t d) and whose derivatives
+    follow the ray (origin, direction) and the parameters held attached in ``arecord``
+    (``shape_record.attached``; ``record`` itself for ray derivatives alone).
+
+    With f the shape's full distance (distortion and remap included) in the centred local
+    frame and q(t) = to_local(o + t d) - center, both attached:
+    t = t_hat - f(q(t_hat)) / detach(df/dt), df/dt = dot(grad f, to_local d) the true slope
+    (not the unit normal's: under a remap |grad f| is far from 1). The normal is
+    to_world(grad f) at the attached point q(t), normalised, grad f's derivatives those of
+    central differences of the attached f (step ``NORMAL_FD`` times the point's size; Dr.Jit
+    has no second-order AD for the Hessian), its primal value the exact (AD) gradient; uv and dp_du, dp_dv are the
+    parameterisation at the attached point. ``follow_shape`` (``mi.RayFlags.FollowShape``):
+    p and the normal move with the shape's frame (to_world, center) as fixed points of it,
+    t = |p - o| / |d|, uv static, as Mitsuba's shapes do."""
+    n0, uv0, du0, dv0 = geometry
+    t_hat = dr.detach(t)
+    v = arecord.values
+    o, d = v["to_local"] @ ray.o - v["center"], v["to_local"] @ ray.d
+    g0 = local_gradient(record, dr.fma(dr.detach(d), t_hat, dr.detach(o)))
+    if follow_shape:
+        q0 = dr.detach(dr.fma(d, t_hat, o))
+        p = v["to_world"] @ mi.Point3f(q0 + v["center"])
+        n = dr.normalize(mi.Vector3f(v["to_world"] @ mi.Normal3f(g0)))
+        ta = dr.sqrt(dr.squared_norm(p - ray.o) / dr.squared_norm(ray.d))
+        p = dr.replace_grad(dr.fma(dr.detach(ray.d), t_hat, dr.detach(ray.o)), p)
+        if record.uv is None:
+            frame = mi.Frame3f(dr.replace_grad(n0, n))
+            return dr.replace_grad(t_hat, ta), p, (frame.n, uv0, frame.s, frame.t)
+        _, du, dv = record.uv(q0, record.params)
+        return (dr.replace_grad(t_hat, ta), p,
+                (dr.replace_grad(n0, n), uv0,
+                 dr.replace_grad(du0, v["to_world"] @ mi.Vector3f(du)),
+                 dr.replace_grad(dv0, v["to_world"] @ mi.Vector3f(dv))))
+    slope = dr.dot(g0, dr.detach(d))
+    f = arecord.local_distance(dr.fma(d, t_hat, o))
+    ta = dr.replace_grad(t_hat, t_hat - f / slope)
+    q = dr.fma(d, ta, o)
+    h = NORMAL_FD * dr.maximum(dr.max(dr.abs(dr.detach(q))), 1e-6)
+    g = mi.Vector3f([arecord.local_distance(q + h * mi.Vector3f(e))
+                     - arecord.local_distance(q - h * mi.Vector3f(e)) for e in AXES]) / (2.0 * h)
+    # Only the differences' derivatives are used: the primal is the exact gradient g0, so
+    # normalising divides by the exact length (the differences' rounding, ~1e-7 / h, stays
+    # out of the derivative's tangential part).
+    g = g0 + (g - dr.detach(g))
+    n = dr.replace_grad(n0, dr.normalize(mi.Vector3f(v["to_world"] @ mi.Normal3f(g))))
+    p = dr.fma(ray.d, ta, ray.o)
+    if arecord.uv is None:
+        frame = mi.Frame3f(n)
+        return ta, p, (n, uv0, frame.s, frame.t)
+    uv, dp_du, dp_dv = arecord.uv(q, arecord.params)
+    return ta, p, (n, dr.replace_grad(uv0, mi.Point2f(uv)),
+                   dr.replace_grad(du0, v["to_world"] @ mi.Vector3f(dp_du)),
+                   dr.replace_grad(dv0, v["to_world"] @ mi.Vector3f(dp_dv)))
 
 
 def surface_uv(record, p):

@@ -27,8 +27,10 @@ Every ray, primary, bounce and shadow ray, goes through ``mitsdf.ray_intersect``
 ``mitsdf.ray_test``, so SDF shapes take part everywhere: they reflect, refract (a ray entering
 an SDF solid finds its exit point), and cast shadows. Any Mitsuba BSDF and emitter may be used;
 emitters sit on native shapes (an SDF shape cannot be an area light). Derivatives, forward or
-reverse (``mi.render(..., params=...)``), are those of ``prb``: BSDF and emitter parameters,
-with the geometry detached (no derivative with respect to shape parameters).
+reverse (``mi.render(..., params=...)``), are those of ``prb`` (BSDF and emitter parameters)
+plus the interior derivatives of SDF hits with respect to shape parameters (the exact implicit
+derivative of each hit; silhouettes and shadow edges are not differentiated; each bounce ray
+is spawned detached, as in ``prb``).
 
 .. code-block:: xml
 
@@ -138,9 +140,14 @@ class SDFPath(RBIntegrator):
         while dr.hint(active, max_iterations=self.max_depth,
                       label="sdf_path (%s)" % mode.name):
             active_next = mi.Bool(active)
-            si = self.intersect(scene, ray, active)
+            # Attached in the differential phases: interior derivatives of SDF hits (the
+            # spawned rays stay detached, as in prb).
+            with dr.resume_grad(when=not primal):
+                si = self.intersect(scene, ray, active)
             if dr.hint(hide, mode="scalar"):
-                si = self.skip_area_emitters(scene, ray, si, active & (depth == 0))
+                # The skip is traced detached: a hit behind a hidden emitter has no geometry
+                # derivative.
+                si = self.skip_area_emitters(scene, ray, dr.detach(si), active & (depth == 0))
                 active_next &= ~((depth == 0) & ~si.is_valid())   # the environment, hidden
             bsdf = si.bsdf(ray)
 

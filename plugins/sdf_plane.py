@@ -41,7 +41,7 @@ class SDFPlane(SDFShape):
     __doc__ = __doc__
 
     PARAMS = (Param("normal", "vector", [0.0, 1.0, 0.0]), Param("offset", "float", 0.0),
-              Param("uv_scale", "float", 1.0, positive=True))
+              Param("uv_scale", "float", 1.0, positive=True, differentiable=False))
 
     def validate(self, values):
         if math.sqrt(sum(v * v for v in values["normal"])) == 0.0:

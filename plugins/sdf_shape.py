@@ -23,7 +23,16 @@ Parameters common to every SDF shape (the primitive's own are in its plugin's do
 ``remap_epsilon``   float
 =================== ========= ======================================================
 
-The distortion and remap act on q = (inverse of to_world)(p) - center. Refused at load, with a
+The distortion and remap act on q = (inverse of to_world)(p) - center.
+
+``mi.traverse`` exposes every geometric parameter (the primitive's, ``center``, ``to_world``,
+``distort_alpha``, ``distort_beta``, the remap's) as differentiable (and discontinuous, as
+Mitsuba flags its shapes' ``to_world``); ``distort_axes`` is not traversed and the plane's
+``uv_scale`` is not differentiable. With gradients enabled on one of them (after
+``params.update()``), hits carry exact interior derivatives (``mitsdf.shape_trace.attach_hit``):
+t, p, n, the frame and uv. Like Mitsuba's own shapes, ``mi.ad.Adam(params=mi.traverse(...))``
+refuses a ``to_world`` (a transform is not an array): register the parameters to optimise one
+by one. Refused at load, with a
 message naming the plugin and the part: a nested ``area`` emitter (an SDF shape cannot be
 sampled as a light), ``flip_normals``, and interior or exterior media (no mitsdf integrator
 renders them). An SDF shape inside a ``shapegroup`` is not supported either: Mitsuba 3.9.1
@@ -49,10 +58,12 @@ REMAP = ("remap_gamma", "remap_delta", "remap_epsilon")
 
 
 class Param:
-    """A primitive parameter: ``kind`` is "float" or "vector"."""
+    """A primitive parameter: ``kind`` is "float" or "vector"; ``differentiable``: whether
+    ``mi.traverse`` exposes it as differentiable (geometric parameters are)."""
 
-    def __init__(self, name, kind, default, positive=False):
+    def __init__(self, name, kind, default, positive=False, differentiable=True):
         self.name, self.kind, self.default, self.positive = name, kind, default, positive
+        self.differentiable = differentiable
         self.type = mi.Float if kind == "float" else mi.Vector3f
 
     def read(self, props, plugin):
@@ -184,11 +195,16 @@ class SDFShape(mi.Mesh):
             fail(self.plugin, "to_world", "must be invertible")
         remap = tuple(values[k] for k in REMAP) if "remap_gamma" in values else None
         self._check_domain(values["distort_alpha"], values["distort_beta"], self.axes, remap)
-        distortion = Distortion(values["distort_alpha"], values["distort_beta"], self.axes, remap)
+        # A distortion at beta = 0 whose alpha or beta has gradients stays in the kernels: its
+        # derivative in beta is not 0 there.
+        distortion = Distortion(values["distort_alpha"], values["distort_beta"], self.axes, remap,
+                                distorted=dr.grad_enabled(self.params["distort_alpha"],
+                                                          self.params["distort_beta"]))
         spec = [(p.name, p.type, values[p.name]) for p in self.PARAMS]
         self.record, corners = make_record(
             self.plugin, type(self).distance, type(self).exact_intersection, spec,
-            self.local_bounds(values), values["center"], matrix, distortion, type(self).uv)
+            self.local_bounds(values), values["center"], matrix, distortion, type(self).uv,
+            sources=self.params)
         self.lipschitz = distortion.lipschitz()
         self._set_carrier([v for p in corners for v in p])
         self._applied = values
@@ -207,8 +223,10 @@ class SDFShape(mi.Mesh):
     def traverse(self, cb):
         if self._carrier_view:
             return super().traverse(cb)
+        fixed = {p.name for p in self.PARAMS if not p.differentiable}
         for name, value in self.params.items():
-            cb.put(name, value, mi.ParamFlags.NonDifferentiable)
+            cb.put(name, value, mi.ParamFlags.NonDifferentiable if name in fixed
+                   else mi.ParamFlags.Discontinuous)
         cb.put("bsdf", self.bsdf(), mi.ParamFlags.Differentiable)
 
     def parameters_changed(self, keys=[]):
@@ -239,8 +257,9 @@ class SDFShape(mi.Mesh):
 
     def compute_surface_interaction(self, ray, pi, ray_flags=mi.RayFlags.All, active=True,
                                     settings=None):
-        """The ``mi.SurfaceInteraction3f`` of a preliminary hit of this shape."""
-        return sdf_interaction(self, ray, pi.t, pi.is_valid() & active, settings)
+        """The ``mi.SurfaceInteraction3f`` of a preliminary hit of this shape (attached as
+        ``mitsdf.ray_intersect``'s: ``ray_flags`` FollowShape and DetachShape as Mitsuba's)."""
+        return sdf_interaction(self, ray, pi.t, pi.is_valid() & active, settings, ray_flags)
 
     def to_string(self):
         values = self._applied
