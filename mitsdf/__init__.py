@@ -25,6 +25,13 @@ from mitsdf.query import (ray_intersect, ray_intersect_preliminary, ray_test,  #
 from mitsdf.tracer import TracerSettings  # noqa: E402
 
 __version__ = "0.1.0"
+
+# Mitsuba instantiates a scene's plugins as parallel tasks, and a thread that waits for Dr.Jit
+# (an SDF shape's constructor does, when kernels are pending) runs other tasks meanwhile: the
+# constructors of a scene's SDF shapes can nest on one thread, a few Python frames each. The
+# default limit of 1000 frames was reached near 200 shapes; this one holds thousands.
+if sys.getrecursionlimit() < 20000:
+    sys.setrecursionlimit(20000)
 __all__ = ["register", "ray_intersect", "ray_intersect_preliminary", "ray_test", "soft_shadow",
            "sdf_shapes", "TracerSettings", "UnusableLLVM", "UnsupportedVariant", "SUPPORTED"]
 

@@ -24,7 +24,8 @@ import mitsuba as mi
 import numpy as np
 
 import mitsdf
-from mitsdf.tracer import TracerSettings
+from mitsdf.tracer import PRESETS, TracerSettings
+from mitsdf_studies import many
 from mitsdf_studies.bench_report import write_report
 from mitsdf_studies.rays import hits_and_steps
 from mitsdf_studies.reference import plane_t, sphere_clear, sphere_t
@@ -238,11 +239,16 @@ def sweeps(pixel_angle):
     pts += [("normals", f"FD h={h:g}", {"normals": "fd", "fd_step": h}) for h in (1e-2, 1e-3, 1e-5)]
     pts += [("newton", f"newton_steps={k}", {"newton_steps": k}) for k in (0, 1, 3)]
     pts += [("lipschitz", f"L x{s:g}", {"lipschitz_scale": s}) for s in (0.3, 0.5, 0.75, 1.5)]
-    return pts
+    return pts + preset_points()
+
+
+def preset_points():
+    """The quality presets, measured like any other point (the README quotes them)."""
+    return [("preset", f"quality={name}", over) for name, over in PRESETS.items()]
 
 
 # --tiny: one point proves the path.
-TINY_SWEEPS = [("max_steps", "max_steps=16", {"max_steps": 16})]
+TINY_SWEEPS = [("max_steps", "max_steps=16", {"max_steps": 16})] + preset_points()[:1]
 
 
 # ---- the study -------------------------------------------------------------------------------
@@ -297,6 +303,8 @@ def run(out, tiny=False):
     # ---- peers on the sphere workload
     results["peers"] = peers(res, runs)
     results["path"] = path_peer(64 if tiny else 256, 4 if tiny else 16, runs)
+    results["many"] = many.run((1, 16) if tiny else many.COUNTS, runs=runs,
+                               res=64 if tiny else 256, progress=progress)
     progress("peers")
 
     # ---- threads, and where the full scene's time goes
@@ -307,6 +315,8 @@ def run(out, tiny=False):
     results["targets"] = targets(results)
     os.makedirs(out, exist_ok=True)
     results["plots"] = plots(results, out)
+    if many.plot(results["many"], os.path.join(out, "many.png")):
+        results["plots"] = list(results["plots"] or []) + ["many.png"]
     results["meta"]["seconds"] = time.perf_counter() - start
     with open(os.path.join(out, "results.json"), "w") as f:
         json.dump(results, f, indent=1)
@@ -444,6 +454,12 @@ TARGETS = [
     ("full scene ms", "<=", 150.0),
     ("first frame s", "<=", 3.0),
     ("kernels recompiled by edits", "==", 0),
+    ("N=64 first frame s", "<=", 3.0),
+    ("N=256 first frame s", "<=", 3.0),
+    ("N=64 time / analytic", "<=", 2.0),
+    ("N=256 time / analytic", "<=", 2.0),
+    ("N=256 growth / analytic growth (from N=1)", "<=", 1.5),
+    ("1-sphere frame beside a 256-sphere scene / alone", "<=", 1.1),
 ]
 
 
@@ -466,8 +482,26 @@ def targets(r):
         "first frame s": r["compile"]["first_frame_ms"] / 1e3,
         "kernels recompiled by edits": sum(v for v in edits.values() if v is not None),
     }
+    values.update(many_values(r["many"]))
+    # A --tiny run has no 64 or 256 shapes: those targets are left out, not guessed.
     return {name: {"op": op, "limit": limit, "value": values[name],
-                   "met": bool(met(values[name], op, limit))} for name, op, limit in TARGETS}
+                   "met": bool(met(values[name], op, limit))}
+            for name, op, limit in TARGETS if name in values}
+
+
+def many_values(m):
+    sdf = {x["n"]: x for x in m["sdf"]}
+    ana = {x["n"]: x for x in m["analytic"]}
+    o = m["other_scenes"]["sdf"]
+    out = {"1-sphere frame beside a 256-sphere scene / alone": o["beside_256_ms"] / o["alone_ms"]}
+    for n in (64, 256):
+        if n in sdf:
+            out[f"N={n} first frame s"] = sdf[n]["first_s"]
+            out[f"N={n} time / analytic"] = sdf[n]["ms"] / ana[n]["ms"]
+    if 1 in sdf and 256 in sdf:
+        out["N=256 growth / analytic growth (from N=1)"] = (
+            (sdf[256]["ms"] / sdf[1]["ms"]) / (ana[256]["ms"] / ana[1]["ms"]))
+    return out
 
 
 def provenance():

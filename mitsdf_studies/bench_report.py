@@ -144,6 +144,26 @@ def write_report(r, out):
                                     ("sdf_path native", "mitsdf `sdf_path`, native shapes"),
                                     ("sdf_path", "mitsdf `sdf_path`, `sdf_sphere` x2 and "
                                                  "`sdf_box`"))]
+    mr = r["many"]
+    lines += ["", f"## Many shapes ({mr['meta']['res']}^2, 1 spp, {mr['meta']['integrator']}; a "
+              "grid of spheres on a floor, every fourth SDF sphere distorted)", "",
+              "Run alone: `python -m mitsdf_studies.many --out DIR`. From "
+              "`mitsdf.query.BROAD_PHASE_MIN` box-bounded shapes on, SDF shapes go through the "
+              "broad phase (families gathered by index, Mitsuba's BVH over box proxies).", "",
+              "| spheres | SDF load s | SDF first frame s | SDF ms | analytic ms | SDF / analytic |",
+              "|---|---|---|---|---|---|"]
+    for a, b in zip(mr["sdf"], mr["analytic"]):
+        lines.append(f"| {a['n']} | {a['load_s']:.2f} | {a['first_s']:.2f} | {a['ms']:.1f} | "
+                     f"{b['ms']:.1f} | {a['ms'] / b['ms']:.2f} |")
+    lines += ["", "A 1-sphere scene's frame while a 256-sphere scene is loaded in the same process, "
+              "and after that one is deleted (Mitsuba's calls of BSDFs go through every instance "
+              "alive in the process, so its own spheres pay too):", "",
+              "| spheres | alone ms | beside ms | after delete ms |", "|---|---|---|---|"]
+    for kind, o in mr["other_scenes"].items():
+        lines.append(f"| {kind} | {o['alone_ms']:.1f} | {o['beside_256_ms']:.1f} | "
+                     f"{o['after_delete_ms']:.1f} |")
+    if "many.png" in (r.get("plots") or []):
+        lines += ["", "![frame time against the number of shapes](many.png)"]
     c = r["compile"]
     lines += ["", "## Compilation", "",
               f"First frame of the full scene: {c['first_frame_ms'] / 1e3:.2f} s including tracing "
@@ -176,6 +196,13 @@ def write_report(r, out):
                               f"x{soft / full['limit']:.2f}: every "
                               f"part would have to shrink by that factor.")
             lines.append("")
+    lines += ["## Presets", "",
+              "`quality` on `sdf_phong`, `sdf_path` and `mitsdf render --quality`: time and error "
+              "on each workload (columns as in the sweeps below).", ""]
+    for name, rows in r["workloads"].items():
+        presets = [x for x in rows if x["group"] == "preset"]
+        if presets:
+            lines += [f"### {name}", "", table(presets), ""]
     lines += ["## Sweeps", ""]
     for name, rows in r["workloads"].items():
         lines += [f"### {name}", "", table(rows), ""]

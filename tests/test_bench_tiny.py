@@ -21,17 +21,19 @@ def test01_bench_tiny_writes_the_report(tmp_path, monkeypatch):
     report = (out / "README.md").read_text()
     for heading in ("# mitsdf: speed against accuracy", "## Targets", "## Peers",
                     "## Compilation", "## Threads", "## Where the full scene's time goes",
-                    "## Sweeps", "## Reading"):
+                    "## Presets", "## Many shapes", "## Path tracing", "## Sweeps", "## Reading"):
         assert heading in report
     results = json.loads((out / "results.json").read_text())
     assert set(results) >= {"meta", "compile", "workloads", "peers", "threads", "profile",
-                            "targets"}
+                            "targets", "many", "path"}
     assert results["meta"]["tiny"] is True
     assert set(results["workloads"]) == {"sphere:sdf", "full scene", "grazing plane (distorted)"}
     for rows in results["workloads"].values():
         assert rows[0]["label"] == "default" and all(row["finite"] for row in rows)
     assert set(results["peers"]) == {"analytic", "sdf", "grid64", "grid128", "numpy"}
-    assert list(results["targets"]) == [name for name, _, _ in TARGETS]
+    # A tiny run has no 64 or 256 shapes: those targets are left out, the others all there.
+    assert list(results["targets"]) == [name for name, _, _ in TARGETS
+                                        if not name.startswith(("N=64", "N=256"))]
     assert all(set(t) == {"op", "limit", "value", "met"} for t in results["targets"].values())
     assert sorted(p.name for p in out.iterdir()) == sorted(["README.md", "results.json"]
                                                           + results["plots"])
