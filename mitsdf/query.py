@@ -76,6 +76,10 @@ def broad_phase(shapes):
     """The scene's ``BroadPhase``, or None where its shapes are few. An edit of a shape is
     followed in place (the same arrays and proxy scene: nothing compiles again). The cache
     holds weak references: it keeps no deleted scene's shapes alive."""
+    # A deleted scene's broad phase goes at once: its proxy scene's shapes (each with a BSDF
+    # that Mitsuba's calls of BSDFs dispatch over) would slow every render in the process.
+    _broad_phases[:] = [(refs, bp) for refs, bp in _broad_phases
+                        if all(r() is not None for r in refs)]
     if sum(s.record.bound[0] == "box" for s in shapes) < BROAD_PHASE_MIN:
         return None
     for i, (refs, bp) in enumerate(_broad_phases):

@@ -307,14 +307,12 @@ CASES = [
          "an undistorted plane is never marched (closed form)")
     for deg in (0.5, 1, 2, 5, 10)
 ] + [
-    # Issue 11 (the grazing rippled-plane tracer bug) is being fixed: these bounds are today's,
-    # loose below 5 degrees where shallow crossings are reported as misses.
     Case(f"rippled plane (alpha 6, beta 0.05, y), {deg:g} deg", case_rippled_plane_grazing,
          dict(degrees=deg),
-         (B("dt_p99", "<=", 5e-4),) + ((B("disagree", "<=", 0.02),) if deg >= 5 else ()),
-         "bounded by the step cap; below ~5 deg shallow crossings are taken for near misses "
-         "(Newton does not converge on the ripples) and reported as misses",
-         note="" if deg >= 5 else "on hits only: misses are not bounded")
+         (B("disagree", "<=", 0.005), B("dt_p99", "<=", 1e-3)),
+         "every crossing is found: near the surface the march probes ahead and passes any "
+         "number of grazes, within the default step cap (tests/test_grazes.py also checks "
+         "the seed's beta 0.25)")
     for deg in (0.5, 1, 2, 5, 10)
 ] + [
     Case(f"ray from inside the {k}", case_inside, dict(kind=k), EXACT_EXIT,

@@ -30,7 +30,7 @@ class Firework(ProceduralSky):
     FLOATS = {"petals": (6.0, True), "intensity": (1.0, False)}
 
     def radiance(self, d, time, colors, to_spectrum):
-        f = self.kf
+        f = self.scalars
         return sky.firework(d, time, f["scale"], f["speed"], f["petals"], f["intensity"],
                             colors["base_color"], to_spectrum)
 

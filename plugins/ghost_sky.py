@@ -31,7 +31,7 @@ class GhostSky(ProceduralSky):
               "cloud_color": [0.35, 0.35, 0.45]}
 
     def radiance(self, d, time, c, to_spectrum):
-        f = self.kf
+        f = self.scalars
         return sky.ghost_sky(d, time, f["scale"], f["speed"], c["ghost_color"], c["eye_color"],
                              c["cloud_color"], c["base_color"])
 

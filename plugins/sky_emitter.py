@@ -27,6 +27,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from mitsdf.kernel_data import opaque_values
 from mitsdf.props import (ConstantColor, check_value, d65, read_float, read_rgb,
                           read_transform, reject_unknown, rgb_to_emission)
 
@@ -59,15 +60,17 @@ class ProceduralSky(mi.Emitter):
         self._refresh()
 
     def _refresh(self):
-        """The kernel's own copies of the parameters, always made in the same order, so an
-        edit through mi.traverse changes values, not the kernel."""
-        self.kf = {k: dr.opaque(mi.Float, float(v[0])) for k, v in self.floats.items()}
-        # The colours upsampled as emissions (see mitsdf.props.ConstantColor).
-        self.kc = {k: ConstantColor([float(c[0]) for c in v], emissive=True)
-                   for k, v in self.colors.items()}
+        """The kernel's own copies of the parameters, made in one fixed order (see
+        mitsdf.kernel_data), so an edit through mi.traverse changes values, not the kernel."""
         m = np.array(self.to_world.matrix, dtype=np.float64).reshape(4, 4)
-        self.k_to_local = mi.Transform4f(np.linalg.inv(m).astype(np.float32))
-        dr.make_opaque(self.k_to_local)
+        values = opaque_values([(k, mi.Float, float(v[0])) for k, v in self.floats.items()]
+                               + [("to_local", mi.Transform4f,
+                                   np.linalg.inv(m).astype(np.float32))])
+        self.local_frame = values.pop("to_local")
+        self.scalars = values
+        # The colours upsampled as emissions (see mitsdf.props.ConstantColor).
+        self.spectra = {k: ConstantColor([float(c[0]) for c in v], emissive=True)
+                        for k, v in self.colors.items()}
 
     def radiance(self, d_local, time, colors, to_spectrum):
         """The sky's radiance toward ``d_local``: ``colors`` holds its colour parameters already
@@ -75,9 +78,9 @@ class ProceduralSky(mi.Emitter):
         raise NotImplementedError
 
     def _eval_world(self, d, time, wavelengths, whitepoint=True):
-        local = dr.normalize(self.k_to_local @ d)
-        colors = {k: c.eval(wavelengths, whitepoint) for k, c in self.kc.items()}
-        return self.radiance(local, time + self.kf["time_offset"], colors,
+        local = dr.normalize(self.local_frame @ d)
+        colors = {k: c.eval(wavelengths, whitepoint) for k, c in self.spectra.items()}
+        return self.radiance(local, time + self.scalars["time_offset"], colors,
                              lambda rgb: rgb_to_emission(rgb, wavelengths, whitepoint))
 
     def eval(self, si, active=True):

@@ -162,3 +162,17 @@ def test04_edits_reach_the_broad_phase(per_shape):
     params["s000.center"] = mi.Point3f(-3.5, 0.3, -3.5)
     params.update()
     assert float(mitsdf.ray_intersect(scene, ray).t[0]) == pytest.approx(9 - 3.5 - 0.4, rel=1e-5)
+
+
+def test05_a_deleted_scene_leaves_no_broad_phase_behind(per_shape):
+    # Its proxy scene's cubes each hold a BSDF, which Mitsuba's calls of BSDFs dispatch over:
+    # kept alive, they would slow every later render in the process.
+    import gc
+    per_shape(True)
+    scene = grid_render(16)
+    dr.eval(mi.render(scene, spp=1))
+    assert len(query._broad_phases) == 1
+    del scene
+    gc.collect()
+    query.broad_phase([])           # any query purges the entries of deleted scenes
+    assert query._broad_phases == []
