@@ -42,8 +42,14 @@ class Distortion:
     def identity(self):
         return not self.distorted and self.remap is None
 
-    def lipschitz(self):
+    def lipschitz(self, linear_normal=None):
+        """L of the map, or, with ``linear_normal`` (the unit normal n of a primitive that is
+        the linear function n.q), of the primitive after the map: its gradient is
+        n + (e.n) grad s, e the distorted axes' indicator, so 1 + |e.n| |alpha beta| bounds it
+        (1 + |alpha beta| for the seed's rippled floor, against 1 + sqrt(3) |alpha beta|)."""
         L = 1.0
+        if self.distorted and linear_normal is not None and self.remap is None:
+            return 1.0 + abs(sum(linear_normal[i] for i in self.index)) * abs(self.alpha * self.beta)
         if self.distorted:
             L *= 1.0 + math.sqrt(len(self.index)) * abs(self.alpha * self.beta)
         if self.remap is not None:

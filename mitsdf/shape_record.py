@@ -53,7 +53,7 @@ class ShapeRecord:
 
 
 def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix, distortion,
-                uv=None, sources=None):
+                uv=None, sources=None, lipschitz=None):
     """The record of a shape, and its world bounding-box corners (the carrier's vertices).
 
     ``param_spec``: (name, Dr.Jit type, value) of the primitive's parameters, in a fixed order;
@@ -71,7 +71,8 @@ def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix,
             + [("center", mi.Point3f, center),
                ("to_world", mi.Transform4f, m.astype(np.float32)),
                ("to_local", mi.Transform4f, np.linalg.inv(m).astype(np.float32)),
-               ("inv_lipschitz", mi.Float, 1.0 / distortion.lipschitz())]
+               ("inv_lipschitz", mi.Float,
+                1.0 / (distortion.lipschitz() if lipschitz is None else lipschitz))]
             + distortion.kernel_spec() + bound_spec + shadow_spec)
     values = opaque_values(spec)
     params = {name: values.pop(name) for name, _, _ in param_spec}

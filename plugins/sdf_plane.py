@@ -58,6 +58,12 @@ class SDFPlane(SDFShape):
         n = params["normal"]
         return parameterisations.plane(q, n * dr.rsqrt(dr.squared_norm(n)), params["uv_scale"])
 
+    def lipschitz_bound(self, distortion, values):
+        # The plane's distance is linear in q: a tighter bound than the map's (mitsdf.domain).
+        n = values["normal"]
+        norm = math.sqrt(sum(v * v for v in n))
+        return distortion.lipschitz(linear_normal=[v / norm for v in n])
+
     def local_bounds(self, values):
         n = values["normal"]
         norm = math.sqrt(sum(v * v for v in n))

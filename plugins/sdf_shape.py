@@ -100,6 +100,11 @@ class SDFShape(mi.Mesh):
 
     exact_intersection = None   # optional exact(o, d, params) -> t for the undistorted shape
 
+    def lipschitz_bound(self, distortion, values):
+        """The Lipschitz bound of the distance after the distortion (the step divides by it);
+        a primitive may know a tighter one than the map's own."""
+        return distortion.lipschitz()
+
     # Optional uv(q, params) -> (uv, dp_du, dp_dv): the undistorted primitive's surface
     # parameterisation at q, derivatives in the primitive's frame (mitsdf.parameterisations).
     # Without one, hits get uv = 0.
@@ -204,8 +209,8 @@ class SDFShape(mi.Mesh):
         self.record, corners = make_record(
             self.plugin, type(self).distance, type(self).exact_intersection, spec,
             self.local_bounds(values), values["center"], matrix, distortion, type(self).uv,
-            sources=self.params)
-        self.lipschitz = distortion.lipschitz()
+            sources=self.params, lipschitz=self.lipschitz_bound(distortion, values))
+        self.lipschitz = self.lipschitz_bound(distortion, values)
         self._set_carrier([v for p in corners for v in p])
         self._applied = values
 
