@@ -19,6 +19,9 @@ by path replay as Mitsuba's ``prb``.
 ``normals``               string  "ad" (exact gradient) or "fd" (central differences)
 ``fd_step``               float   finite-difference step for ``normals`` "fd", > 0 (1e-4)
 ``relaxation_fallback``   boolean undo a relaxed step that may have skipped a surface (true)
+``warp``                  boolean differentiate the silhouettes seen by primary rays, by a
+                                  warp field of the SDFs (``mitsdf.warp``); needs a smooth
+                                  film filter (e.g. gaussian) and a pinhole sensor (false)
 ========================= ======= ===========================================================
 
 ``max_depth``, ``rr_depth`` and ``hide_emitters`` mean what they mean in Mitsuba's ``path``;
@@ -29,8 +32,12 @@ an SDF solid finds its exit point), and cast shadows. Any Mitsuba BSDF and emitt
 emitters sit on native shapes (an SDF shape cannot be an area light). Derivatives, forward or
 reverse (``mi.render(..., params=...)``), are those of ``prb`` (BSDF and emitter parameters)
 plus the interior derivatives of SDF hits with respect to shape parameters (the exact implicit
-derivative of each hit; silhouettes and shadow edges are not differentiated; each bounce ray
-is spawned detached, as in ``prb``).
+derivative of each hit; each bounce ray is spawned detached, as in ``prb``). Silhouettes
+seen by primary rays are differentiated with ``warp`` true (a reparameterisation of the
+primary rays by a warp field of the SDFs, after Vicini, Speierer and Jakob 2022: see
+``mitsdf.warp``; a gradient render costs about twice the plain one, the primal nothing
+more; within a few percent on smooth shapes, biased by ~15% at sharp edges
+such as a box's); silhouettes seen by bounce rays and shadow edges are not differentiated.
 
 .. code-block:: xml
 
@@ -43,7 +50,7 @@ is spawned detached, as in ``prb``).
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import query
+from mitsdf import query, warp
 from mitsdf.props import TRACER_PROPERTIES, fail, read_tracer_settings, reject_unknown
 
 PLUGIN = "sdf_path"
@@ -61,8 +68,9 @@ def _check_props(props):
                 fail(PLUGIN, name, f"must be an integer (got {value!r})")
             if value < minimum:
                 fail(PLUGIN, name, f"must be >= {minimum} (got {value})")
-    if "hide_emitters" in props and not isinstance(props.get("hide_emitters"), bool):
-        fail(PLUGIN, "hide_emitters", f"must be a boolean (got {props.get('hide_emitters')!r})")
+    for name in ("hide_emitters", "warp"):
+        if name in props and not isinstance(props.get(name), bool):
+            fail(PLUGIN, name, f"must be a boolean (got {props.get(name)!r})")
 
 
 class SDFPath(RBIntegrator):
@@ -73,7 +81,8 @@ class SDFPath(RBIntegrator):
         _check_props(props)
         super().__init__(props)  # max_depth, rr_depth; mi.SamplingIntegrator: hide_emitters
         self.settings = read_tracer_settings(props, PLUGIN)
-        reject_unknown(props, PLUGIN, ["max_depth", "rr_depth", "hide_emitters"]
+        self.warp = bool(props.get("warp", False))
+        reject_unknown(props, PLUGIN, ["max_depth", "rr_depth", "hide_emitters", "warp"]
                        + TRACER_PROPERTIES)
 
     # ---- the pieces ------------------------------------------------------------------------
@@ -111,6 +120,16 @@ class SDFPath(RBIntegrator):
         return ~query.ray_test(scene, ray, active, self.settings)
 
     # ---- RBIntegrator ----------------------------------------------------------------------
+    def render_forward(self, scene, params, sensor=0, seed=0, spp=0):
+        if not self.warp:
+            return super().render_forward(scene, params, sensor, seed, spp)
+        return warp.render_forward(self, scene, params, sensor, seed, spp)
+
+    def render_backward(self, scene, params, grad_in, sensor=0, seed=0, spp=0):
+        if not self.warp:
+            return super().render_backward(scene, params, grad_in, sensor, seed, spp)
+        return warp.render_backward(self, scene, params, grad_in, sensor, seed, spp)
+
     @dr.syntax
     def sample(self, mode, scene, sampler, ray, δL, state_in, active, **kwargs):
         """See ``mi.ad.integrators.common.ADIntegrator.sample``: ``prb``'s loop, with the scene
@@ -125,6 +144,9 @@ class SDFPath(RBIntegrator):
                           for e in scene.emitters())
         bsdf_ctx = mi.BSDFContext()
 
+        # With ``warp`` the differential phases get the primary ray attached (reparameterised
+        # by mitsdf.warp): its first intersection follows the warp; all else is detached.
+        primary = ray if (self.warp and not primal) else None
         ray = mi.Ray3f(dr.detach(ray))
         depth = mi.UInt32(0)
         L = mi.Spectrum(0 if primal else state_in)       # radiance (what is left, replayed)
@@ -143,7 +165,13 @@ class SDFPath(RBIntegrator):
             # Attached in the differential phases: interior derivatives of SDF hits (the
             # spawned rays stay detached, as in prb).
             with dr.resume_grad(when=not primal):
-                si = self.intersect(scene, ray, active)
+                ray_q = ray
+                if dr.hint(primary is not None, mode="scalar"):
+                    first = depth == 0
+                    ray_q = mi.Ray3f(dr.select(first, dr.replace_grad(ray.o, primary.o), ray.o),
+                                     dr.select(first, dr.replace_grad(ray.d, primary.d), ray.d),
+                                     ray.maxt, ray.time, ray.wavelengths)
+                si = self.intersect(scene, ray_q, active)
             if dr.hint(hide, mode="scalar"):
                 # The skip is traced detached: a hit behind a hidden emitter has no geometry
                 # derivative.
@@ -245,7 +273,8 @@ class SDFPath(RBIntegrator):
 
     def to_string(self):
         return (f"SDFPath[max_depth={self.max_depth}, rr_depth={self.rr_depth}, "
-                f"hide_emitters={self.hide_emitters}, settings={self.settings}]")
+                f"hide_emitters={self.hide_emitters}, warp={self.warp}, "
+                f"settings={self.settings}]")
 
 
 mi.register_integrator(PLUGIN, lambda props: SDFPath(props))

@@ -1,0 +1,112 @@
+"""Silhouette derivatives of primary rays: ``sdf_path`` with ``warp`` (``mitsdf.warp``).
+
+A flat-looking scene: a grey diffuse sdf_sphere lit only by a constant environment, which is
+also the background (sphere ~0.3, background 1), so that nearly all of the derivative of the
+image is at the silhouette. Gaussian film filter, 48x48. The derivative of sum(image * W), W a
+fixed smooth weight, is compared with central finite differences of high-spp renders (same
+seed): within 10% with ``warp``; without it the derivative is far off (the test can fail).
+"""
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+
+T = mi.ScalarTransform4f
+RES = 48
+SPP = 16
+FD_SPP = 256
+FD_H = 3e-2
+SEED = 7
+
+_yy, _xx = np.mgrid[0:RES, 0:RES] / RES
+WEIGHTS = ((0.3 + _xx) * (1.0 + 0.3 * np.cos(2.0 * _yy)))[..., None] * np.array([1.0, 0.8, 0.6])
+
+
+def scene(warp, sensor="perspective", rfilter="gaussian"):
+    sens = {"type": sensor, "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
+            "film": {"type": "hdrfilm", "width": RES, "height": RES, "pixel_format": "rgb",
+                     "rfilter": {"type": rfilter}},
+            "sampler": {"type": "independent", "sample_count": SPP}}
+    if sensor == "perspective":
+        sens["fov"] = 35
+    else:
+        sens["to_world"] = sens["to_world"] @ T().scale([1.3, 1.3, 1])
+    return mi.load_dict({
+        "type": "scene", "integrator": {"type": "sdf_path", "max_depth": 2, "warp": warp},
+        "s": {"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
+              "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.3}}},
+        "env": {"type": "constant", "radiance": {"type": "rgb", "value": 1.0}},
+        "sensor": sens})
+
+
+def _set(params, key, base, x):
+    if key == "s.center":
+        params[key] = mi.Point3f(base.x + x, base.y, base.z)
+    else:
+        params[key] = base + x
+    params.update()
+
+
+def finite_difference(sc, key):
+    params = mi.traverse(sc)
+    base = type(params[key])(params[key])
+
+    def value(x):
+        _set(params, key, base, mi.Float(x))
+        return np.sum(np.array(mi.render(sc, seed=SEED, spp=FD_SPP), np.float64) * WEIGHTS)
+
+    return (value(FD_H) - value(-FD_H)) / (2 * FD_H)
+
+
+def forward(sc, key):
+    params = mi.traverse(sc)
+    base = type(params[key])(params[key])
+    theta = mi.Float(0.0)
+    dr.enable_grad(theta)
+    _set(params, key, base, theta)
+    image = mi.render(sc, params, seed=SEED)
+    dr.forward(theta)
+    return float(np.sum(np.array(dr.grad(image), np.float64) * WEIGHTS))
+
+
+CASES = [("perspective", "s.radius"), ("perspective", "s.center"),
+         ("orthographic", "s.radius")]
+
+
+@pytest.mark.parametrize("sensor, key", CASES, ids=[f"{s}-{k}" for s, k in CASES])
+def test01_warp_matches_finite_differences(sensor, key):
+    fd = finite_difference(scene(False, sensor), key)
+    ours = forward(scene(True, sensor), key)
+    plain = forward(scene(False, sensor), key)
+    print(f"{sensor} {key}: FD {fd:.2f}, warp {ours:.2f}, no warp {plain:.2f}")
+    assert abs(fd) > 100.0
+    assert abs(ours - fd) <= 0.1 * abs(fd), (ours, fd)
+    assert abs(plain) < 0.5 * abs(fd), (plain, fd)   # without the warp: far off
+
+
+def test02_reverse_equals_forward():
+    """The same derivative in reverse and forward mode (render_backward / render_forward)."""
+    sc = scene(True)
+    params = mi.traverse(sc)
+    dr.enable_grad(params["s.radius"])
+    params.update()
+    image = mi.render(sc, params, seed=SEED)
+    dr.backward(dr.sum(image * mi.TensorXf(WEIGHTS.astype(np.float32)), axis=None))
+    rev = float(dr.grad(params["s.radius"])[0])
+    fwd = forward(scene(True), "s.radius")
+    assert abs(rev - fwd) <= 1e-3 * abs(fwd), (rev, fwd)
+
+
+def test03_primal_unchanged_and_box_filter_refused():
+    a = np.array(mi.render(scene(True), seed=SEED))
+    b = np.array(mi.render(scene(False), seed=SEED))
+    assert np.array_equal(a, b)
+    sc = scene(True, rfilter="box")
+    params = mi.traverse(sc)
+    dr.enable_grad(params["s.radius"])
+    params.update()
+    image = mi.render(sc, params, seed=SEED)
+    with pytest.raises(ValueError, match="filter"):
+        dr.forward(params["s.radius"])
+    del image   # kept alive until the forward pass has reached the render
