@@ -303,6 +303,7 @@ def run(out, tiny=False):
     # ---- peers on the sphere workload
     results["peers"] = peers(res, runs)
     results["path"] = path_peer(64 if tiny else 256, 4 if tiny else 16, runs)
+    results["gradient"] = gradient_cost(64 if tiny else 512, runs)
     results["many"] = many.run((1, 16) if tiny else many.COUNTS, runs=runs,
                                res=64 if tiny else 256, progress=progress)
     progress("peers")
@@ -402,6 +403,38 @@ def path_peer(size, spp, runs):
     return rows
 
 
+def gradient_cost(res, runs):
+    """A gradient render (primal + reverse mode) of the one-sphere workload against its primal
+    render, through sdf_phong, and the process's peak memory after each (ru_maxrss)."""
+    import resource
+    work = sphere_workload("sdf", res)
+    integ = work.integrator(TracerSettings())
+    params = mi.traverse(work.scene)
+    key = "s.radius"
+
+    def primal():
+        dr.eval(mi.render(work.scene, integrator=integ, seed=0, spp=1))
+        dr.sync_thread()
+
+    def gradient():
+        dr.enable_grad(params[key])
+        params.update()
+        img = mi.render(work.scene, params, integrator=integ, seed=0, spp=1)
+        dr.backward(dr.mean(img, axis=None))
+        g = dr.grad(params[key])
+        dr.eval(g)
+        dr.sync_thread()
+        dr.disable_grad(params[key])
+        params.update()
+
+    peak = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # noqa: E731
+    primal_ms = timed(primal, runs)
+    primal_peak = peak()
+    gradient_ms = timed(gradient, runs)
+    return {"res": res, "param": key, "primal_ms": primal_ms, "gradient_ms": gradient_ms,
+            "peak_mb_after_primal": primal_peak, "peak_mb_after_gradient": peak()}
+
+
 def threads(work, runs):
     """ms per frame with 1 thread, and with each doubling up to Dr.Jit's thread count."""
     out = {}
@@ -454,6 +487,7 @@ TARGETS = [
     ("full scene ms", "<=", 150.0),
     ("first frame s", "<=", 3.0),
     ("kernels recompiled by edits", "==", 0),
+    ("gradient render / primal (512^2 sphere)", "<=", 4.0),
     ("N=64 first frame s", "<=", 3.0),
     ("N=256 first frame s", "<=", 3.0),
     ("N=64 time / analytic", "<=", 2.0),
@@ -482,6 +516,8 @@ def targets(r):
         "first frame s": r["compile"]["first_frame_ms"] / 1e3,
         "kernels recompiled by edits": sum(v for v in edits.values() if v is not None),
     }
+    values["gradient render / primal (512^2 sphere)"] = (r["gradient"]["gradient_ms"]
+                                                        / r["gradient"]["primal_ms"])
     values.update(many_values(r["many"]))
     # A --tiny run has no 64 or 256 shapes: those targets are left out, not guessed.
     return {name: {"op": op, "limit": limit, "value": values[name],

@@ -144,6 +144,13 @@ def write_report(r, out):
                                     ("sdf_path native", "mitsdf `sdf_path`, native shapes"),
                                     ("sdf_path", "mitsdf `sdf_path`, `sdf_sphere` x2 and "
                                                  "`sdf_box`"))]
+    g = r["gradient"]
+    lines += ["", f"## Gradients ({g['res']}^2 sphere, `sdf_phong`, derivative of the image mean "
+              f"with respect to `{g['param']}`)", "",
+              f"Primal render {g['primal_ms']:.1f} ms; primal + reverse mode "
+              f"{g['gradient_ms']:.1f} ms (x{g['gradient_ms'] / g['primal_ms']:.2f}). Peak memory "
+              f"of the process: {g['peak_mb_after_primal']:.0f} MB after the primal renders, "
+              f"{g['peak_mb_after_gradient']:.0f} MB after the gradient renders."]
     mr = r["many"]
     lines += ["", f"## Many shapes ({mr['meta']['res']}^2, 1 spp, {mr['meta']['integrator']}; a "
               "grid of spheres on a floor, every fourth SDF sphere distorted)", "",

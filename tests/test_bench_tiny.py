@@ -21,11 +21,11 @@ def test01_bench_tiny_writes_the_report(tmp_path, monkeypatch):
     report = (out / "README.md").read_text()
     for heading in ("# mitsdf: speed against accuracy", "## Targets", "## Peers",
                     "## Compilation", "## Threads", "## Where the full scene's time goes",
-                    "## Presets", "## Many shapes", "## Path tracing", "## Sweeps", "## Reading"):
+                    "## Presets", "## Many shapes", "## Path tracing", "## Gradients", "## Sweeps", "## Reading"):
         assert heading in report
     results = json.loads((out / "results.json").read_text())
     assert set(results) >= {"meta", "compile", "workloads", "peers", "threads", "profile",
-                            "targets", "many", "path"}
+                            "targets", "many", "path", "gradient"}
     assert results["meta"]["tiny"] is True
     assert set(results["workloads"]) == {"sphere:sdf", "full scene", "grazing plane (distorted)"}
     for rows in results["workloads"].values():
