@@ -188,13 +188,12 @@ def reparameterise(scene, sensor, pos, time):
     return pos + V, 1.0 + div
 
 
-def render_forward(integ, scene, params, sensor, seed, spp):
-    """``RBIntegrator.render_forward`` with the primary rays reparameterised."""
-    from mitsuba.ad.integrators.common import ADIntegrator
+def _primal_pass(integ, scene, sensor, seed, spp):
+    """What both derivative renders share: the primal samples and the reparameterised
+    primary rays (attached to the warp, their primal value the sensor's)."""
     if isinstance(sensor, int):
         sensor = scene.sensors()[sensor]
     check(sensor)
-    film = sensor.film()
     with dr.suspend_grad():
         sampler, spp = integ.prepare(sensor, seed, spp, integ.aov_names())
         ray, weight, pos = integ.sample_rays(scene, sensor, sampler)
@@ -207,6 +206,16 @@ def render_forward(integ, scene, params, sensor, seed, spp):
             ray_att = mi.Ray3f(dr.replace_grad(ray.o, ray_att.o),
                                dr.replace_grad(ray.d, ray_att.d), ray.maxt, ray.time,
                                ray.wavelengths)
+    return sensor, sampler, spp, ray, weight, pos, L, valid, aovs, state_out, u, det, ray_att
+
+
+def render_forward(integ, scene, params, sensor, seed, spp):
+    """``RBIntegrator.render_forward`` with the primary rays reparameterised."""
+    from mitsuba.ad.integrators.common import ADIntegrator
+    (sensor, sampler, spp, ray, weight, pos, L, valid, aovs, state_out, u, det,
+     ray_att) = _primal_pass(integ, scene, sensor, seed, spp)
+    film = sensor.film()
+    with dr.suspend_grad():
         δL, valid_2, δaovs, _ = integ.sample(
             mode=dr.ADMode.Forward, scene=scene, sampler=sampler, ray=ray_att,
             depth=mi.UInt32(0), δL=None, δaovs=None, state_in=state_out,
@@ -237,22 +246,11 @@ def render_forward(integ, scene, params, sensor, seed, spp):
 def render_backward(integ, scene, params, grad_in, sensor, seed, spp):
     """``RBIntegrator.render_backward`` with the primary rays reparameterised."""
     from mitsuba.ad.integrators.common import ADIntegrator
-    if isinstance(sensor, int):
-        sensor = scene.sensors()[sensor]
-    check(sensor)
+    (sensor, sampler, spp, ray, weight, pos, L, valid, aovs, state_out, u, det,
+     ray_att) = _primal_pass(integ, scene, sensor, seed, spp)
     film = sensor.film()
     with dr.suspend_grad():
-        sampler, spp = integ.prepare(sensor, seed, spp, integ.aov_names())
-        ray, weight, pos = integ.sample_rays(scene, sensor, sampler)
-        L, valid, aovs, state_out = integ.sample(
-            mode=dr.ADMode.Primal, scene=scene, sampler=sampler.clone(), ray=ray,
-            depth=mi.UInt32(0), δL=None, state_in=None, active=mi.Bool(True))
         with dr.resume_grad():
-            u, det = reparameterise(scene, sensor, pos, ray.time)
-            ray_att = _rays(sensor, u, ray.time)
-            ray_att = mi.Ray3f(dr.replace_grad(ray.o, ray_att.o),
-                               dr.replace_grad(ray.d, ray_att.d), ray.maxt, ray.time,
-                               ray.wavelengths)
             # The splat: the image gradient reaches L (its adjoint, δL) and, through the
             # splat position and the Jacobian weight, the parameters. The edges stay: the
             # attached primary ray shares them.
