@@ -209,6 +209,20 @@ def read_int(props, plugin, name, default, minimum):
 
 TRACER_PROPERTIES = ["quality"] + [f.name for f in fields(TracerSettings)]
 
+# Their rows in the integrators' RST parameter tables (columns of 25, 7 and 59 characters).
+TRACER_TABLE_ROWS = """``quality``               string  tracer preset: "draft", "preview" or "final" ("final");
+                                  the settings below, where given, override it
+``max_steps``             integer sphere-tracing step cap per ray and shape (1024)
+``epsilon``               float   relative hit tolerance (1e-4)
+``relaxation``            float   over-relaxation factor in [1, 2) (1)
+``newton_steps``          integer Newton polishing iterations after a hit (2)
+``epsilon_mode``          string  "relative" (tolerance epsilon t) or "absolute" (epsilon)
+``lipschitz_scale``       float   multiplies the Lipschitz bound, > 0; below 1 is unsafe (1)
+``normals``               string  "ad" (exact gradient) or "fd" (central differences)
+``fd_step``               float   finite-difference step for ``normals`` "fd", > 0 (1e-4)
+``relaxation_fallback``   boolean undo a relaxed step that may have skipped a surface (true)
+"""
+
 
 def read_tracer_settings(props, plugin):
     """The integrator's tracer settings: the ``quality`` preset ("final" unless given), then

@@ -8,17 +8,7 @@ by path replay as Mitsuba's ``prb``.
 ``rr_depth``              integer depth from which Russian roulette may end a path, >= 1 (5)
 ``hide_emitters``         boolean hide directly visible emitters: the environment turns
                                   black, area lights show what lies behind them (false)
-``quality``               string  tracer preset: "draft", "preview" or "final" ("final");
-                                  the settings below, where given, override it
-``max_steps``             integer sphere-tracing step cap per ray and shape (1024)
-``epsilon``               float   relative hit tolerance (1e-4)
-``relaxation``            float   over-relaxation factor in [1, 2) (1)
-``newton_steps``          integer Newton polishing iterations after a hit (2)
-``epsilon_mode``          string  "relative" (tolerance epsilon t) or "absolute" (epsilon)
-``lipschitz_scale``       float   multiplies the Lipschitz bound, > 0; below 1 is unsafe (1)
-``normals``               string  "ad" (exact gradient) or "fd" (central differences)
-``fd_step``               float   finite-difference step for ``normals`` "fd", > 0 (1e-4)
-``relaxation_fallback``   boolean undo a relaxed step that may have skipped a surface (true)
+{tracer_settings}
 ``warp``                  boolean differentiate the silhouettes seen by primary rays, by a
                                   warp field of the SDFs (``mitsdf.warp``); needs a smooth
                                   film filter (e.g. gaussian) and a pinhole sensor (false)
@@ -51,8 +41,11 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf import query, warp
-from mitsdf.props import TRACER_PROPERTIES, fail, read_tracer_settings, reject_unknown
+from mitsdf.props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS, fail, read_tracer_settings,
+                          reject_unknown)
 
+# The tracer settings' rows of the parameter table, written once (mitsdf.props).
+__doc__ = __doc__.replace("{tracer_settings}\n", TRACER_TABLE_ROWS)
 PLUGIN = "sdf_path"
 RBIntegrator = mi.ad.integrators.common.RBIntegrator
 mis_weight = mi.ad.integrators.common.mis_weight

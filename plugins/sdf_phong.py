@@ -10,17 +10,7 @@ ambient term, every light's BSDF-weighted radiance times a hard or soft shadow, 
 ``fog_exponent``          float   exponent of t in the fog factor, > 0 (3)
 ``fog_color``             rgb     colour fog fades to (default: the background along the
                                   ray; black reproduces the seed)
-``quality``               string  tracer preset: "draft", "preview" or "final" ("final");
-                                  the settings below, where given, override it
-``max_steps``             integer sphere-tracing step cap per ray and shape (1024)
-``epsilon``               float   relative hit tolerance (1e-4)
-``relaxation``            float   over-relaxation factor in [1, 2) (1)
-``newton_steps``          integer Newton polishing iterations after a hit (2)
-``epsilon_mode``          string  "relative" (tolerance epsilon t) or "absolute" (epsilon)
-``lipschitz_scale``       float   multiplies the Lipschitz bound, > 0; below 1 is unsafe (1)
-``normals``               string  "ad" (exact gradient) or "fd" (central differences)
-``fd_step``               float   finite-difference step for ``normals`` "fd", > 0 (1e-4)
-``relaxation_fallback``   boolean undo a relaxed step that may have skipped a surface (true)
+{tracer_settings}
 ``aovs``                  string  comma-separated extra channels: "depth", "normal", "steps"
                                   ("")
 ========================= ======= ===========================================================
@@ -50,11 +40,14 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf import query
-from mitsdf.props import (ConstantColor, fail, read_float, read_int, read_rgb, read_string,
+from mitsdf.props import (TRACER_TABLE_ROWS, ConstantColor, fail, read_float, read_int, read_rgb,
+                          read_string,
                           read_tracer_settings, reject_unknown,
                           TRACER_PROPERTIES)
 from mitsdf.tracer import hit_tolerance
 
+# The tracer settings' rows of the parameter table, written once (mitsdf.props).
+__doc__ = __doc__.replace("{tracer_settings}\n", TRACER_TABLE_ROWS)
 PLUGIN = "sdf_phong"
 SHADOWS = ("none", "hard", "soft")
 AOVS = {"depth": ["depth.T"], "normal": ["normal.X", "normal.Y", "normal.Z"],
