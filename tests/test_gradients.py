@@ -356,22 +356,16 @@ def test09_pixels_match_finite_differences(shape, key):
     assert err <= 0.02, (err, noise)
 
 
-def _reverse(scene, key, weights):
+def _derivative(scene, key, weights, mode):
+    """d sum(image * weights) / d key, by reverse or forward mode through mi.render."""
     params = mi.traverse(scene)
     name = "s." + key
     dr.enable_grad(params[name])
     params.update()
     image = mi.render(scene, params, spp=1)
-    dr.backward(dr.sum(image * mi.TensorXf(weights), axis=None))
-    return np.array(dr.grad(params[name]))
-
-
-def _forward(scene, key, weights):
-    params = mi.traverse(scene)
-    name = "s." + key
-    dr.enable_grad(params[name])
-    params.update()
-    image = mi.render(scene, params, spp=1)
+    if mode == "reverse":
+        dr.backward(dr.sum(image * mi.TensorXf(weights), axis=None))
+        return np.array(dr.grad(params[name]))
     dr.forward(params[name])
     return np.sum(np.array(dr.grad(image)) * weights)
 
@@ -384,8 +378,8 @@ def test10_forward_equals_reverse(integrator, key):
     """The same geometry derivative of a weighted image sum in forward and reverse mode
     (render_forward / render_backward through mi.render), within 1e-3 relative."""
     weights = np.random.default_rng(3).uniform(0.5, 1.5, (RES, RES, 3))
-    fwd = _forward(render_scene(DISTORTED, integrator), key, weights)
-    rev = _reverse(render_scene(DISTORTED, integrator), key, weights)
+    fwd = _derivative(render_scene(DISTORTED, integrator), key, weights, "forward")
+    rev = _derivative(render_scene(DISTORTED, integrator), key, weights, "reverse")
     assert abs(fwd) > 1.0
     assert abs(fwd - rev[0]) <= 1e-3 * abs(fwd), (fwd, rev)
 
