@@ -138,7 +138,9 @@ class PhongBSDF(mi.BSDF):
         c = self._lobe_cos(wi, wo)
         lobe = dr.power(c, self.exponent)
         n = self.exponent
-        ks = self._ks.eval(si.wavelengths)
+        # In RGB variants k_s itself (gradients reach the traversed parameter); elsewhere its
+        # upsampled copy, which Mitsuba's sRGB model fetch cannot differentiate.
+        ks = self.ks if mi.is_rgb else self._ks.eval(si.wavelengths)
         f = self._kd(si, ok) * dr.inv_pi + ks * ((n + 2) * 0.5 * dr.inv_pi) * lobe
         pdf = (self.p_diffuse * cos_o * dr.inv_pi
                + (1 - self.p_diffuse) * (n + 1) * 0.5 * dr.inv_pi * lobe)
@@ -184,7 +186,8 @@ class PhongBSDF(mi.BSDF):
 
     def traverse(self, cb):
         cb.put("diffuse_reflectance", self.kd, mi.ParamFlags.Differentiable)
-        cb.put("specular_reflectance", self.ks, mi.ParamFlags.Differentiable)
+        cb.put("specular_reflectance", self.ks, mi.ParamFlags.Differentiable if mi.is_rgb
+               else mi.ParamFlags.NonDifferentiable)
 
     def parameters_changed(self, keys=[]):
         named = "diffuse_reflectance" if keys == ["diffuse_reflectance"] else "specular_reflectance"

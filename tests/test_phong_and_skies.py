@@ -138,3 +138,27 @@ def test05_sky_sampling_is_consistent():
     radiance = emitter.eval_direction(it, ds)
     assert np.allclose(np.array(pdf), 1 / (4 * np.pi))
     assert np.allclose(np.array(w), np.array(radiance) * 4 * np.pi, rtol=1e-5)
+
+
+def test08_phong_specular_gradient_matches_finite_differences():
+    """d eval / d k_s of the specular lobe (an independent check: eval is linear in k_s)."""
+    import drjit as dr
+    bsdf = mi.load_dict({"type": "phong", "specular_reflectance": 0.3, "exponent": 20.0})
+    params = mi.traverse(bsdf)
+    si = dr.zeros(mi.SurfaceInteraction3f)
+    si.wi = dr.normalize(mi.Vector3f(0.2, 0.1, 1.0))
+    wo = dr.normalize(mi.Vector3f(-0.2, -0.1, 1.0))
+
+    def value(ks):
+        params["specular_reflectance"] = mi.Color3f(ks)
+        params.update()
+        return float(bsdf.eval(mi.BSDFContext(), si, wo)[0][0])
+
+    fd = (value(0.35) - value(0.25)) / 0.1
+    ks = mi.Color3f(0.3)
+    dr.enable_grad(ks)
+    params["specular_reflectance"] = ks
+    params.update()
+    f = bsdf.eval(mi.BSDFContext(), si, wo)
+    dr.backward(f[0])
+    assert abs(float(dr.grad(params["specular_reflectance"])[0][0]) - fd) <= 1e-3 * abs(fd)
