@@ -168,7 +168,10 @@ class SDFPath(RBIntegrator):
             if dr.hint(hide, mode="scalar"):
                 # The skip is traced detached: a hit behind a hidden emitter has no geometry
                 # derivative.
-                si = self.skip_area_emitters(scene, ray, dr.detach(si), active & (depth == 0))
+                # Only the lanes that met an emitter lose their attachment.
+                skip = (depth == 0) & si.is_valid() & (si.emitter(scene) != None)  # noqa: E711
+                si = dr.select(skip, self.skip_area_emitters(scene, ray, dr.detach(si),
+                                                             active & skip), si)
                 active_next &= ~((depth == 0) & ~si.is_valid())   # the environment, hidden
             bsdf = si.bsdf(ray)
 

@@ -11,6 +11,7 @@ ambient term, every light's BSDF-weighted radiance times a hard or soft shadow, 
 ``fog_color``             rgb     colour fog fades to (default: the background along the
                                   ray; black reproduces the seed)
 {tracer_settings}
+``hide_emitters``         boolean environment emitters are not seen as the background (false)
 ``aovs``                  string  comma-separated extra channels: "depth", "normal", "steps"
                                   ("")
 ========================= ======= ===========================================================
@@ -40,10 +41,9 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf import query
-from mitsdf.props import (TRACER_TABLE_ROWS, ConstantColor, fail, read_float, read_int, read_rgb,
-                          read_string,
-                          read_tracer_settings, reject_unknown,
-                          TRACER_PROPERTIES)
+from mitsdf.props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS, ConstantColor, ParameterError,
+                          check_value, fail, read_float, read_int, read_rgb, read_string,
+                          read_tracer_settings, reject_unknown)
 from mitsdf.tracer import hit_tolerance
 
 # The tracer settings' rows of the parameter table, written once (mitsdf.props).
@@ -68,6 +68,8 @@ class SDFPhong(mi.SamplingIntegrator):
             fail(PLUGIN, "shadows", f"must be one of {', '.join(SHADOWS)} (got {self.shadows!r})")
         self.shadow_k = read_float(props, PLUGIN, "shadow_k", 8.0, positive=True)
         self.shadow_max_steps = read_int(props, PLUGIN, "shadow_max_steps", 96, 1)
+        # Read by mi.SamplingIntegrator too (it is then no unknown property): honoured here.
+        self.hide_emitters = bool(props.get("hide_emitters", False))
         self.fog_density = read_float(props, PLUGIN, "fog_density", 0.0)
         if self.fog_density < 0:
             fail(PLUGIN, "fog_density", f"must be >= 0 (got {self.fog_density})")
@@ -83,6 +85,7 @@ class SDFPhong(mi.SamplingIntegrator):
                                        "fog_density", "fog_exponent", "fog_color", "aovs"]
                        + TRACER_PROPERTIES)
         self._density = dr.opaque(mi.Float, self.fog_density)
+        self._ambient_accepted = [float(self.ambient[i][0]) for i in range(3)]
         self._upsample()
 
     def _upsample(self):
@@ -98,7 +101,7 @@ class SDFPhong(mi.SamplingIntegrator):
     # ---- the pieces ------------------------------------------------------------------------
     def background(self, scene, ray):
         env = scene.environment()
-        if env is None:
+        if env is None or self.hide_emitters:   # hide_emitters: as in Mitsuba's path
             return mi.UnpolarizedSpectrum(0.0)
         si = dr.zeros(mi.SurfaceInteraction3f)
         si.wi = -ray.d
@@ -165,6 +168,22 @@ class SDFPhong(mi.SamplingIntegrator):
         cb.put("fog_density", self._density, mi.ParamFlags.NonDifferentiable)
 
     def parameters_changed(self, keys=[]):
+        # An edit is checked as a load is (a refused one is undone); fog switched on (from 0)
+        # enters the kernel.
+        density = float(self._density[0])
+        ambient = [float(self.ambient[i][0]) for i in range(3)]
+        try:
+            check_value(PLUGIN, "fog_density", density)
+            if density < 0:
+                fail(PLUGIN, "fog_density", f"must be >= 0 (got {density})")
+            check_value(PLUGIN, "ambient", ambient)
+            if min(ambient) < 0:
+                fail(PLUGIN, "ambient", f"must be non-negative (got {ambient})")
+        except ParameterError:
+            mi.set_property(self._density, mi.Float(self.fog_density))
+            mi.set_property(self.ambient, mi.Color3f(self._ambient_accepted))
+            raise
+        self.fog_density, self._ambient_accepted = density, ambient
         dr.make_opaque(self.ambient, self._density)
         self._upsample()
 

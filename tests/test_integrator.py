@@ -152,3 +152,38 @@ def test_quality_presets_are_tracer_settings():
     assert integ.settings.max_steps == 64 and integ.settings.newton_steps == 0
     with pytest.raises(Exception, match="sdf_path: parameter 'quality'"):
         mi.load_dict({"type": "sdf_path", "quality": "fast"})
+
+
+def _env_scene(**integrator):
+    return mi.load_dict({
+        "type": "scene", "integrator": {"type": "sdf_phong", "shadows": "none", **integrator},
+        "sensor": {"type": "perspective", "to_world": mi.ScalarTransform4f().look_at(
+            [0, 0, -4], [0, 0, 0], [0, 1, 0]), "film": {"type": "hdrfilm", "width": 16,
+                                                        "height": 16}},
+        "env": {"type": "constant", "radiance": {"type": "rgb", "value": [0.5, 0.5, 0.5]}},
+        "ball": {"type": "sdf_sphere", "radius": 0.5}})
+
+
+def test_hide_emitters_hides_the_environment_as_path_does():
+    shown = np.array(mi.render(_env_scene(), spp=1))
+    hidden = np.array(mi.render(_env_scene(hide_emitters=True), spp=1))
+    corner = (0, 0)
+    assert shown[corner][0] == pytest.approx(0.5, rel=1e-5) and hidden[corner][0] == 0.0
+    path = mi.render(_env_scene(), spp=1, integrator=mi.load_dict(
+        {"type": "path", "hide_emitters": True}))
+    assert np.array(path)[corner][0] == 0.0       # Mitsuba's own meaning of the property
+
+
+def test_fog_edit_is_applied_and_checked():
+    scene = _env_scene()
+    before = np.array(mi.render(scene, spp=1))
+    params = mi.traverse(scene)
+    params["integrator.fog_density"] = 0.05
+    params.update()
+    foggy = np.array(mi.render(scene, spp=1))
+    centre = (8, 8)
+    assert foggy[centre][0] != pytest.approx(before[centre][0], rel=1e-3)
+    params["integrator.fog_density"] = -1.0
+    with pytest.raises(Exception, match="sdf_phong: parameter 'fog_density'"):
+        params.update()
+    assert float(params["integrator.fog_density"][0]) == pytest.approx(0.05)
