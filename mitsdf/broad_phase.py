@@ -17,6 +17,8 @@ shape whose entry lies within two steps behind the cursor is marched).
 Shapes bounded by slabs (distorted planes) have no box: the query traces them for every ray.
 """
 
+import functools
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
@@ -31,8 +33,9 @@ def _matrix(record):
     return record.host["to_world"][1][0].astype(np.float64)
 
 
-def _unit_cube():
-    """The vertices of Mitsuba's ``cube`` ([-1, 1]^3), as (n, 3) float64."""
+@functools.lru_cache(maxsize=None)
+def _unit_cube(variant):
+    """The vertices of Mitsuba's ``cube`` ([-1, 1]^3), as (n, 3) float64 (loaded once)."""
     cube = mi.load_dict({"type": "scene", "c": {"type": "cube"}})
     return np.array(mi.traverse(cube)["c.vertex_positions"], np.float64).reshape(-1, 3)
 
@@ -53,18 +56,16 @@ class Proxies:
     def __init__(self, table, shadow=False):
         self.keys = ("shadow_lo", "shadow_hi") if shadow else ("bound_lo", "bound_hi")
         scene = {"type": "scene"}
-        self.members = []                 # global indices of the shapes with a proxy
         for i, record in enumerate(table.records):
             if record.bound[0] == "box":
                 scene[f"p{i}"] = {"type": "cube", "to_world": self._box(record)}
-                self.members.append(i)
         self.scene = mi.load_dict(scene)
         # pi.shape_index indexes scene.shapes(), which is not in the order given.
         order = [int(s.id()[1:]) for s in self.scene.shapes()]
         self._around()
         self.order = np.array(order, np.uint32)   # made a Dr.Jit array at each walk: see
         #                                          mitsdf.shape_table on the inputs' order
-        self.unit = _unit_cube()
+        self.unit = _unit_cube(mi.variant())
 
     def _box(self, record):
         return _cube(record, _matrix(record), *self.keys)

@@ -66,32 +66,22 @@ class Distortion:
         return spec
 
     def attached_values(self, source):
-        """The kernel values of ``kernel_spec`` plus ``inv_lipschitz``, computed with Dr.Jit
-        ops from the traversable values ``source`` (name -> Dr.Jit value, possibly attached):
-        the same formulas as ``__init__`` and ``lipschitz``, so their derivatives are right.
+        """The kernel values of ``kernel_spec``, computed with Dr.Jit ops from the traversable
+        values ``source`` (name -> Dr.Jit value, possibly attached): the same formulas as
+        ``__init__``, so their derivatives are right (1/L has none that matters: only the
+        detached march reads it).
         Returns name -> a function making the value (made only where it is needed)."""
         out = {}
-        L = []
         if self.distorted:
             out["distort_alpha"] = lambda: source["distort_alpha"]
             out["distort_beta"] = lambda: source["distort_beta"]
-            L.append(lambda: 1.0 + math.sqrt(len(self.index)) * dr.abs(
-                source["distort_alpha"] * source["distort_beta"]))
         if self.remap is not None:
             def scale():
                 return ((source["remap_epsilon"] - source["remap_delta"])
                         / (2.0 * source["remap_gamma"]))
             out["remap_scale"] = scale
             out["remap_shift"] = lambda: scale() * source["remap_gamma"] + source["remap_delta"]
-            L.append(lambda: dr.abs(scale()) if len(self.index) == 3
-                     else dr.maximum(1.0, dr.abs(scale())))
 
-        def inv_lipschitz():
-            v = mi.Float(1.0)
-            for f in L:
-                v = v * f()
-            return dr.rcp(v)
-        out["inv_lipschitz"] = inv_lipschitz
         return out
 
     def apply(self, q, k):

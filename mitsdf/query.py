@@ -139,12 +139,13 @@ def _attach(shapes, records, ray, t, winner, geometry, ray_flags):
     return t_out, p_out, tuple(geometry)
 
 
-def _nearest(scene, ray, active, settings, per_shape=None):
+def _nearest(scene, ray, active, settings, per_shape=None, shapes=None):
     """Native preliminary hit, nearest t over all shapes, index of the nearest SDF shape
     (``len(shapes)``: none), the sphere-tracing steps spent per ray, the scene's SDF shapes
     and its broad phase (None: few shapes, or ``per_shape``, or else a parameter with
-    gradients enabled: see the module docstring)."""
-    shapes = sdf_shapes(scene)
+    gradients enabled: see the module docstring). ``shapes``: ``sdf_shapes(scene)`` where the
+    caller has them already."""
+    shapes = sdf_shapes(scene) if shapes is None else shapes
     if per_shape is None:
         per_shape = _any_attached(shapes)
     if _has_native(scene, shapes):
@@ -186,7 +187,9 @@ def ray_intersect_preliminary(scene, ray, active=True, settings=None, **tracer_s
     ``shape`` the nearest shape). Pass it to ``compute_surface_interaction`` of this module."""
     settings = TracerSettings.make(settings, **tracer_settings)
     ray = shape_trace.detached(ray)
-    pi, t, winner, _, shapes, bp = _nearest(scene, ray, mi.Bool(active), settings)
+    # Nothing here is attached: the broad phase serves whatever has gradients enabled.
+    pi, t, winner, _, shapes, bp = _nearest(scene, ray, mi.Bool(active), settings,
+                                            per_shape=False)
     if shapes:
         sdf = winner < _count(shapes, bp)
         pi.t = dr.select(sdf, t, pi.t)
@@ -216,10 +219,11 @@ def intersect_with_stats(scene, ray, active=True, settings=None, ray_flags=mi.Ra
     """``ray_intersect`` plus the sphere-tracing steps spent per ray (summed over shapes)."""
     settings = TracerSettings.make(settings, **tracer_settings)
     active = mi.Bool(active)
-    records = _attachments(sdf_shapes(scene), ray, ray_flags)
+    shapes = sdf_shapes(scene)
+    records = _attachments(shapes, ray, ray_flags)
     ray_in, ray = ray, shape_trace.detached(ray)
     pi, t, winner, steps, shapes, bp = _nearest(scene, ray, active, settings,
-                                                per_shape=records is not None)
+                                                per_shape=records is not None, shapes=shapes)
     sdf = winner < _count(shapes, bp)
     if _has_native(scene, shapes):
         native = active & ~sdf & pi.is_valid()

@@ -104,8 +104,7 @@ def attached(record):
     make["to_world"] = lambda: src["to_world"]
     make["to_local"] = lambda: src["to_world"].inverse()
     make.update(record.distortion.attached_values(src))
-    needs = {"to_local": ("to_world",), "inv_lipschitz": tuple(k for k in src if k.startswith(
-        ("distort_", "remap_"))), "remap_scale": ("remap_gamma", "remap_delta", "remap_epsilon"),
+    needs = {"to_local": ("to_world",), "remap_scale": ("remap_gamma", "remap_delta", "remap_epsilon"),
         "remap_shift": ("remap_gamma", "remap_delta", "remap_epsilon")}
 
     def attach(values):

@@ -120,7 +120,7 @@ def attach_hit(record, arecord, ray, t, geometry, follow_shape=False):
     n0, uv0, du0, dv0 = geometry
     t_hat = dr.detach(t)
     v = arecord.values
-    o, d = v["to_local"] @ ray.o - v["center"], v["to_local"] @ ray.d
+    o, d = local_ray(arecord, ray)
     g0 = local_gradient(record, dr.fma(dr.detach(d), t_hat, dr.detach(o)))
     if follow_shape:
         q0 = dr.detach(dr.fma(d, t_hat, o))
@@ -160,11 +160,9 @@ def attach_hit(record, arecord, ray, t, geometry, follow_shape=False):
 
 def surface_uv(record, p):
     """uv, dp_du and dp_dv (world) of the record's parameterisation at the world point p (a
-    hit): evaluated at q = to_local(p) - center, the derivatives mapped with to_world. A
-    record without a parameterisation (``record.uv`` None) gives uv = 0 and dp_du = dp_dv = 0.
+    hit): evaluated at q = to_local(p) - center, the derivatives mapped with to_world (a
+    record without one, ``record.uv`` None, is the caller's case: ``query._geometry``).
     Detached, like ``normal``."""
-    if record.uv is None:
-        return mi.Point2f(0.0), mi.Vector3f(0.0), mi.Vector3f(0.0)
     v = record.values
     q = dr.detach(v["to_local"] @ mi.Point3f(p) - v["center"])
     uv, dp_du, dp_dv = record.uv(q, record.params)

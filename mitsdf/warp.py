@@ -108,7 +108,12 @@ def _field(pairs, ray, jo, jd):
         t0, t1 = dr.select(valid, t0, 0.0), dr.select(valid, t1, 0.0)
         t = t0 + frac * (t1 - t0)
         q = dr.fma(d_l, t, o_l)
-        f = record.local_distance(q)
+        # The distance once per point: attached (for the level set's motion below); its
+        # primal is the detached record's value at the same point.
+        av = arecord.values
+        x = dr.fma(dw, t, o)
+        fa = arecord.local_distance(av["to_local"] @ x - av["center"])
+        f = dr.detach(fa)
         g = local_gradient(record, q)
         gw = mi.Vector3f(v["to_world"] @ mi.Normal3f(g))     # world gradient
         g2 = dr.maximum(dr.squared_norm(gw), 1e-12)
@@ -119,9 +124,6 @@ def _field(pairs, ray, jo, jd):
         w = taper / dr.power(EPS + dr.abs(f) + DELTA * dr.square(dr.dot(gw, d)) / g2, 3)
         w = dr.select(valid, w, 0.0)
         # The level set's motion at the detached world point x: only its derivative.
-        av = arecord.values
-        x = dr.fma(dw, t, o)
-        fa = arecord.local_distance(av["to_local"] @ x - av["center"])
         vel = -(fa - dr.detach(fa)) * gw / g2
         # Film displacement du with (jo + t jd) du = vel, perpendicular to the ray.
         a1 = _perp(jo[0] + t * jd[0], d)

@@ -117,9 +117,13 @@ class SDFShape(mi.Mesh):
     def __init__(self, props):
         plugin = props.plugin_name()
         self.plugin = plugin
-        if "flip_normals" in props:
-            fail(plugin, "flip_normals", "is not supported by SDF shapes (the normal always "
-                 "points out of the solid)")
+        # Mesh properties the carrier would take and an SDF cannot honour.
+        for name, why in (("flip_normals", "the normal always points out of the solid"),
+                          ("face_normals", "normals are the distance's gradient"),
+                          ("silhouette_sampling_weight", "SDF shapes have no silhouette "
+                           "sampling (sdf_path's warp differentiates silhouettes)")):
+            if name in props:
+                fail(plugin, name, f"is not supported by SDF shapes ({why})")
         values = {p.name: p.read(props, plugin) for p in self.PARAMS}
         self.validate(values)
         values["center"] = read_vector(props, plugin, "center", [0, 0, 0])
@@ -156,6 +160,9 @@ class SDFShape(mi.Mesh):
         track(self)
 
     def _refuse_unsupported(self):
+        if self.sensor() is not None:
+            fail(self.plugin, "sensor", "(a nested sensor) is not supported: an SDF shape "
+                 "cannot be sampled as a sensor surface")
         if self.emitter() is not None:
             fail(self.plugin, "emitter", "(a nested area emitter) is not supported: an SDF "
                  "shape cannot be sampled as a light; use a native shape for the light")
@@ -210,7 +217,6 @@ class SDFShape(mi.Mesh):
             self.plugin, type(self).distance, type(self).exact_intersection, spec,
             self.local_bounds(values), values["center"], matrix, distortion, type(self).uv,
             sources=self.params, lipschitz=self.lipschitz_bound(distortion, values))
-        self.lipschitz = self.lipschitz_bound(distortion, values)
         self._set_carrier([v for p in corners for v in p])
         self._applied = values
 
@@ -237,6 +243,8 @@ class SDFShape(mi.Mesh):
     def parameters_changed(self, keys=[]):
         if self._carrier_view:
             return super().parameters_changed(keys)
+        if keys and not any(k in self.params for k in keys):
+            return      # only the nested BSDF changed: the geometry stays as it is
         try:
             self._update()
             shape_changed(self)
@@ -249,9 +257,10 @@ class SDFShape(mi.Mesh):
             raise
 
     # ---- the interface of a Mitsuba shape --------------------------------------------------
-    def ray_intersect_preliminary(self, ray, active=True, settings=None):
+    def ray_intersect_preliminary(self, ray, prim_index=0, active=True, settings=None):
         """The nearest hit as a ``mi.PreliminaryIntersection3f`` (t detached; no side
-        effects). ``settings``: ``mitsdf.TracerSettings`` (default: the defaults)."""
+        effects), with Mitsuba's signature (one primitive: ``prim_index`` is 0).
+        ``settings``: ``mitsdf.TracerSettings`` (default: the defaults)."""
         settings = TracerSettings.make(settings)
         res = shape_trace.trace(self.record, ray, settings, ray.maxt, active)
         pi = dr.zeros(mi.PreliminaryIntersection3f)

@@ -23,6 +23,9 @@ def load_xml(body):
     ('<boolean name="flip_normals" value="true"/>', "flip_normals"),
     ('<medium type="homogeneous" name="interior"/>', "medium"),
     ('<medium type="homogeneous" name="exterior"/>', "medium"),
+    ('<sensor type="irradiancemeter"/>', "sensor"),
+    ('<boolean name="face_normals" value="true"/>', "face_normals"),
+    ('<float name="silhouette_sampling_weight" value="2"/>', "silhouette_sampling_weight"),
 ])
 @pytest.mark.parametrize("kind", ["sdf_sphere", "sdf_plane"])
 def test01_unsupported_parts_are_refused_at_load(kind, nested, part):
@@ -56,7 +59,7 @@ def test03_shape_methods_mean_what_mitsubas_mean():
     shape = mitsdf.sdf_shapes(scene)[0]
     ray = mi.Ray3f(mi.Point3f([0.0, 0.0, 0.0], [0.0, 0.5, 2.0], [-5.0, -5.0, -5.0]),
                    mi.Vector3f(0, 0, 1))
-    pi = shape.ray_intersect_preliminary(ray)
+    pi = shape.ray_intersect_preliminary(ray, 0, True)    # Mitsuba's (ray, prim_index, active)
     assert dr.allclose(pi.t, [4.0, 5.0 - 0.75 ** 0.5, dr.inf], rtol=1e-5)
     assert list(pi.is_valid()) == [True, True, False]
     si = shape.compute_surface_interaction(ray, pi)
