@@ -147,6 +147,12 @@ def test_quality_presets_are_tracer_settings():
         for kind in ("sdf_phong", "sdf_path"):
             integ = mi.load_dict({"type": kind, "quality": name})
             assert integ.settings == TracerSettings.make(None, **PRESETS[name])
+    # The presets themselves, as docs/bench measures them (not through PRESETS).
+    draft = mi.load_dict({"type": "sdf_phong", "quality": "draft"}).settings
+    assert (draft.epsilon, draft.newton_steps, draft.max_steps, draft.relaxation) == \
+        (3e-3, 0, 128, 1.5)
+    final = mi.load_dict({"type": "sdf_path", "quality": "final"}).settings
+    assert (final.epsilon, final.newton_steps, final.max_steps) == (1e-4, 2, 1024)
     # Settings given beside a preset override it.
     integ = mi.load_dict({"type": "sdf_phong", "quality": "draft", "max_steps": 64})
     assert integ.settings.max_steps == 64 and integ.settings.newton_steps == 0

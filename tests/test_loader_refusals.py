@@ -121,12 +121,17 @@ def test04_loading_the_same_scene_again_compiles_nothing():
     assert r.stdout.strip() == "True", r.stdout
 
 
-def test05_instanced_sdf_shape_is_warned_about_by_the_query():
+def test05_instanced_sdf_shape_is_warned_about_by_the_query(monkeypatch):
     from mitsdf import query
+    monkeypatch.setattr(query, "_warned", set())    # ids of deleted scenes are reused
+    logged = []
+    monkeypatch.setattr(query.mi, "Log", lambda level, text: logged.append(text))
     scene = mi.load_dict({"type": "scene", "g": {"type": "shapegroup", "a": {"type": "sdf_sphere"}},
                           "i": {"type": "instance", "shapegroup": {"type": "ref", "id": "g"}}})
     mitsdf.ray_intersect(scene, RAY)
     assert id(scene) in query._warned
+    mitsdf.ray_intersect(scene, RAY)
+    assert len(logged) == 1 and "shapegroup are not supported" in logged[0]   # once
     plain = load_xml('<shape type="sdf_sphere"/>')
     mitsdf.ray_intersect(plain, RAY)
     assert id(plain) not in query._warned      # no instances: nothing to warn about

@@ -134,6 +134,7 @@ def main_kernels(scene):
 
 def test03_kernel_size_does_not_depend_on_the_count(per_shape):
     per_shape(True)
+    history = dr.flag(dr.JitFlag.KernelHistory)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
         sizes = [main_kernels(grid_render(n))[0]["operation_count"] for n in (16, 48)]
@@ -146,7 +147,7 @@ def test03_kernel_size_does_not_depend_on_the_count(per_shape):
         params.update()
         edited = main_kernels(scene)
     finally:
-        dr.set_flag(dr.JitFlag.KernelHistory, False)
+        dr.set_flag(dr.JitFlag.KernelHistory, history)
     assert sizes[0] == sizes[1]
     assert [k["hash"] for k in edited] == [k["hash"] for k in warm]
     assert all(k["cache_hit"] for k in edited)

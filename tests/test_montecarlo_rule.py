@@ -25,3 +25,17 @@ def test02_a_five_percent_change_fails():
     b = renders(s, 16, 8, seed0=5) * 1.05
     whole, _, _ = compare(a, b)
     assert whole > T_MAX
+
+
+@pytest.mark.parametrize("lights", ["ENVMAP", "POINT", "OTHERS"])
+def test03_caustic_scenes_other_seeds_pass(lights):
+    """The scenes of test_sdf_path's BSDF zoo (glass and metal spheres under envmap, point,
+    spot, sun and constant light: heavier tails) at the same spp and runs: path vs path."""
+    import test_sdf_path as z
+    s = z.stage(False, z.path(max_depth=6), getattr(z, lights))
+    worst = 0.0
+    for k in range(2):
+        whole, blocks, _ = compare(renders(s, z.SPP, z.RUNS, seed0=10 * k + 1),
+                                   renders(s, z.SPP, z.RUNS, seed0=10 * k + 5))
+        worst = max(worst, whole, blocks)
+    assert worst < T_MAX, worst

@@ -14,6 +14,7 @@ from montecarlo import assert_equal_within_noise, renders
 
 T = mi.ScalarTransform4f
 RUNS = 8
+SPP = 16     # the configuration tests/test_montecarlo_rule.py shows the rule safe at
 
 
 def cornell(sdf, integrator, light=True):
@@ -106,7 +107,7 @@ OTHERS = {"spot": {"type": "spot", "to_world": T().look_at([-2, 3, 2], [0, 0, 0]
 def test03_every_bsdf_on_sdf_spheres_matches_path(emitters):
     ours = stage(True, sdf_path(max_depth=6), emitters)
     theirs = stage(False, path(max_depth=6), emitters)
-    assert_equal_within_noise(renders(ours, 8, RUNS), renders(theirs, 8, RUNS, seed0=7))
+    assert_equal_within_noise(renders(ours, SPP, RUNS), renders(theirs, SPP, RUNS, seed0=7))
 
 
 def test04_hide_emitters_and_max_depth_one_as_path():
@@ -118,7 +119,7 @@ def test04_hide_emitters_and_max_depth_one_as_path():
     for kw in ({"hide_emitters": True}, {"max_depth": 1}):
         ours = stage(True, sdf_path(**{"max_depth": 4, **kw}), {**ENVMAP, **light}, zoo)
         theirs = stage(False, path(**{"max_depth": 4, **kw}), {**ENVMAP, **light}, zoo)
-        a, b = renders(ours, 8, RUNS), renders(theirs, 8, RUNS, seed0=7)
+        a, b = renders(ours, SPP, RUNS), renders(theirs, SPP, RUNS, seed0=7)
         assert_equal_within_noise(a, b)
         if kw.get("hide_emitters"):
             assert a[:, :12].mean() < 0.05   # the sky at the top of the image, hidden
@@ -176,7 +177,8 @@ def test06_reflectance_derivative_matches_central_difference():
         params.update()
         return float(np.mean(np.array(mi.render(scene, spp=spp, seed=seed))))
 
-    for seed in range(0, 4000, 1000):
+    seeds = range(0, 4000, 1000)
+    for seed in seeds:
         params[KEY] = mi.Color3f(rho)
         dr.enable_grad(params[KEY])
         params.update()
@@ -192,7 +194,7 @@ def test06_reflectance_derivative_matches_central_difference():
     params[KEY] = mi.Color3f(rho)
     dr.enable_grad(params[KEY])
     params.update()
-    img = mi.render(scene, params, spp=spp, seed=1, seed_grad=seed)
+    img = mi.render(scene, params, spp=spp, seed=1, seed_grad=seeds[-1])
     dr.backward(dr.mean(img, axis=None))
     back = float(np.sum(np.array(dr.grad(params[KEY]))))
     dr.disable_grad(params[KEY])
