@@ -224,6 +224,13 @@ TRACER_TABLE_ROWS = """``quality``               string  tracer preset: "draft",
 """
 
 
+def read_bool(props, plugin, name, default):
+    value = props.get(name, default)
+    if not isinstance(value, bool):
+        fail(plugin, name, f"must be a boolean (got {value!r})")
+    return value
+
+
 def read_tracer_settings(props, plugin):
     """The integrator's tracer settings: the ``quality`` preset ("final" unless given), then
     every field of ``TracerSettings`` given as a property of the same name."""

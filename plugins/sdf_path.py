@@ -41,8 +41,8 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf import query, warp
-from mitsdf.props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS, fail, read_tracer_settings,
-                          reject_unknown)
+from mitsdf.props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS, read_bool, read_int,
+                          read_tracer_settings, reject_unknown)
 
 # The tracer settings' rows of the parameter table, written once (mitsdf.props).
 __doc__ = __doc__.replace("{tracer_settings}\n", TRACER_TABLE_ROWS)
@@ -54,16 +54,10 @@ mis_weight = mi.ad.integrators.common.mis_weight
 def _check_props(props):
     """Type and range checks of the path properties, before Mitsuba's base classes read them
     (they would take a float ``max_depth`` as it is, and refuse others without a name)."""
-    for name, minimum in (("max_depth", -1), ("rr_depth", 1)):
-        if name in props:
-            value = props.get(name)
-            if isinstance(value, bool) or not isinstance(value, int):
-                fail(PLUGIN, name, f"must be an integer (got {value!r})")
-            if value < minimum:
-                fail(PLUGIN, name, f"must be >= {minimum} (got {value})")
+    read_int(props, PLUGIN, "max_depth", 6, -1)
+    read_int(props, PLUGIN, "rr_depth", 5, 1)
     for name in ("hide_emitters", "warp"):
-        if name in props and not isinstance(props.get(name), bool):
-            fail(PLUGIN, name, f"must be a boolean (got {props.get(name)!r})")
+        read_bool(props, PLUGIN, name, False)
 
 
 class SDFPath(RBIntegrator):
