@@ -28,7 +28,7 @@ import mitsuba as mi
 import numpy as np
 
 from mitsdf.kernel_data import opaque_values
-from mitsdf.props import (ConstantColor, check_value, d65, read_float, read_rgb,
+from mitsdf.props import (ConstantColor, check_value, d65, fail, read_float, read_rgb,
                           read_transform, reject_unknown, rgb_to_emission)
 
 # Infinite emitters have no scene bounds here (Python emitters get no set_scene call): the
@@ -124,8 +124,16 @@ class ProceduralSky(mi.Emitter):
         cb.put("to_world", self.to_world, mi.ParamFlags.NonDifferentiable)
 
     def parameters_changed(self, keys=[]):
+        # Checked as a load checks them (read_float, read_rgb, read_transform).
         for k, v in self.floats.items():
             check_value(self.PLUGIN, k, float(v[0]), self.positive[k])
+        for k, v in self.colors.items():
+            rgb = [float(c[0]) for c in v]
+            check_value(self.PLUGIN, k, rgb)
+            if min(rgb) < 0:
+                fail(self.PLUGIN, k, f"must be non-negative (got {rgb})")
+        m = np.array(self.to_world.matrix, dtype=np.float64).ravel().tolist()
+        check_value(self.PLUGIN, "to_world", m)
         self._refresh()
 
     def to_string(self):

@@ -162,3 +162,13 @@ def test08_phong_specular_gradient_matches_finite_differences():
     f = bsdf.eval(mi.BSDFContext(), si, wo)
     dr.backward(f[0])
     assert abs(float(dr.grad(params["specular_reflectance"])[0][0]) - fd) <= 1e-3 * abs(fd)
+
+
+@pytest.mark.parametrize("key, bad", [("base_color", mi.Color3f(-0.1, 0.0, 0.0)),
+                                      ("base_color", mi.Color3f(float("nan"), 0.0, 0.0))])
+def test09_sky_colour_edits_are_checked_as_loads(key, bad):
+    sky = mi.load_dict({"type": "firework"})
+    params = mi.traverse(sky)
+    params[key] = bad
+    with pytest.raises(Exception, match=f"firework: parameter '{key}'"):
+        params.update()
