@@ -119,6 +119,26 @@ def attached(record):
     return replace(record, params=attach(record.params), values=attach(record.values))
 
 
+def widened(record, width):
+    """The record with each attached value broadcast to ``width`` lanes, once.
+
+    Reverse mode sums a wide gradient into a one-lane parameter with a reduction, and
+    Dr.Jit evaluates each reduction as a kernel of its own that recomputes everything the
+    gradient depends on. A value read n times (the distance at the hit and six times more
+    for the normal's derivative) would cost n such kernels; widened first, its n gradients
+    add up lane-wise and one reduction follows."""
+    def widen(value):
+        if not dr.grad_enabled(value) or dr.width(value) == width:
+            return value
+        if isinstance(value, mi.Transform4f):
+            zero = dr.zeros(mi.Matrix4f, width)
+            return mi.Transform4f(value.matrix + zero, value.inverse_transpose + zero)
+        return value + dr.zeros(type(value), width)
+
+    return replace(record, params={k: widen(v) for k, v in record.params.items()},
+                   values={k: widen(v) for k, v in record.values.items()})
+
+
 def _host(spec):
     """The kernel values as NumPy too, so that tables of many shapes are stacked without
     reading Dr.Jit arrays back (impossible inside a symbolic loop); a transform keeps its

@@ -15,6 +15,7 @@ import mitsuba as mi
 
 from mitsdf import bounds
 from mitsdf.shadow import soft_shadow as march_soft_shadow
+from mitsdf.shape_record import widened
 from mitsdf.tracer import TraceResult, sphere_trace
 
 
@@ -119,6 +120,7 @@ def attach_hit(record, arecord, ray, t, geometry, follow_shape=False):
     t = |p - o| / |d|, uv static, as Mitsuba's shapes do."""
     n0, uv0, du0, dv0 = geometry
     t_hat = dr.detach(t)
+    arecord = widened(arecord, dr.width(t_hat))
     v = arecord.values
     o, d = local_ray(arecord, ray)
     g0 = local_gradient(record, dr.fma(dr.detach(d), t_hat, dr.detach(o)))

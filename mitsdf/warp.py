@@ -1,6 +1,6 @@
 """Silhouette derivatives of primary rays: a warp field built from the SDFs, after Vicini,
 Speierer and Jakob 2022 ("Differentiable signed distance function rendering"), used by
-``sdf_path`` with ``warp`` true.
+``sdf_path`` and ``sdf_phong`` with ``warp`` true.
 
 The pixel integral I_p = int h(x_p - u) L(u, theta) du over film positions u (h the smooth
 reconstruction filter) is reparameterised by u = u' + V(u') - detach(V(u')), V a film-space
@@ -52,14 +52,14 @@ H_JAC = 1e-2       # film-space step (pixels) of the camera Jacobian
 H_DIV = 5e-2       # film-space step (pixels) of the divergence
 
 
-def check(sensor):
-    """Refuse what the warp does not handle."""
+def check(plugin, sensor):
+    """Refuse what the warp does not handle, naming the integrator ``plugin``."""
     rfilter = sensor.film().rfilter()
     if rfilter.is_box_filter():
-        raise ValueError("sdf_path: warp needs a smooth reconstruction filter on the film "
+        raise ValueError(f"{plugin}: warp needs a smooth reconstruction filter on the film "
                          "(e.g. gaussian): a box filter has no derivative in the sample position")
     if sensor.needs_aperture_sample():
-        raise ValueError("sdf_path: warp supports pinhole sensors only (no aperture)")
+        raise ValueError(f"{plugin}: warp supports pinhole sensors only (no aperture)")
 
 
 def _rays(sensor, u, time):
@@ -195,7 +195,7 @@ def _primal_pass(integ, scene, sensor, seed, spp):
     primary rays (attached to the warp, their primal value the sensor's)."""
     if isinstance(sensor, int):
         sensor = scene.sensors()[sensor]
-    check(sensor)
+    check(integ.PLUGIN, sensor)
     with dr.suspend_grad():
         sampler, spp = integ.prepare(sensor, seed, spp, integ.aov_names())
         ray, weight, pos = integ.sample_rays(scene, sensor, sampler)

@@ -63,6 +63,7 @@ def _check_props(props):
 class SDFPath(RBIntegrator):
     # The module docstring is the plugin's reference; help() on the class shows it too.
     __doc__ = __doc__
+    PLUGIN = PLUGIN
 
     def __init__(self, props):
         _check_props(props)

@@ -12,6 +12,9 @@ ambient term, every light's BSDF-weighted radiance times a hard or soft shadow, 
                                   ray; black reproduces the seed)
 {tracer_settings}
 ``hide_emitters``         boolean environment emitters are not seen as the background (false)
+``warp``                  boolean differentiate the silhouettes seen by primary rays, by a
+                                  warp field of the SDFs (``mitsdf.warp``); needs a smooth
+                                  film filter (e.g. gaussian) and a pinhole sensor (false)
 ``aovs``                  string  comma-separated extra channels: "depth", "normal", "steps"
                                   ("")
 ========================= ======= ===========================================================
@@ -27,6 +30,12 @@ by ten hit tolerances, which keeps the receiver from shadowing itself, and is ai
 light's sample from there; it stops short of the light's own surface. The seed's exp(-0.00005 t^3) fog is
 ``fog_density`` = 5e-5 with ``fog_color`` black.
 
+Derivatives, forward or reverse (``mi.render(..., params=...)``), come from one shading pass
+with gradients on after the detached primal one, as Mitsuba's ``prb`` does for a path of one
+vertex: BSDF, emitter and shape parameters through the hit (the exact implicit derivative
+of each SDF hit) and its shading. With ``warp`` true the silhouettes seen by primary rays are
+differentiated as in ``sdf_path``; shadow edges are not (the shadow's value is detached).
+
 .. code-block:: xml
 
     <integrator type="sdf_phong">
@@ -40,10 +49,10 @@ light's sample from there; it stops short of the light's own surface. The seed's
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import query
+from mitsdf import query, warp
 from mitsdf.props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS, ConstantColor, ParameterError,
-                          check_value, fail, read_float, read_int, read_rgb, read_string,
-                          read_tracer_settings, reject_unknown)
+                          check_value, fail, read_bool, read_float, read_int, read_rgb,
+                          read_string, read_tracer_settings, reject_unknown)
 from mitsdf.tracer import hit_tolerance
 
 # The tracer settings' rows of the parameter table, written once (mitsdf.props).
@@ -54,13 +63,22 @@ AOVS = {"depth": ["depth.T"], "normal": ["normal.X", "normal.Y", "normal.Z"],
         "steps": ["steps.N"]}
 SHADOW_OFFSET = 10.0  # in hit tolerances
 SHADOW_EPSILON = 1e-4  # a shadow ray stops this fraction short of the light, as Mitsuba's do
+RBIntegrator = mi.ad.integrators.common.RBIntegrator
 
 
-class SDFPhong(mi.SamplingIntegrator):
+class SDFPhong(RBIntegrator):
     # The module docstring is the plugin's reference; help() on the class shows it too.
     __doc__ = __doc__
+    PLUGIN = PLUGIN
 
     def __init__(self, props):
+        # Mitsuba's AD base class reads max_depth and rr_depth: sdf_phong has no paths.
+        for name in ("max_depth", "rr_depth"):
+            if name in props:
+                fail(PLUGIN, name, "is a path tracer's setting: sdf_phong shades the first "
+                     "hit only (use sdf_path)")
+        read_bool(props, PLUGIN, "hide_emitters", False)
+        read_bool(props, PLUGIN, "warp", False)
         super().__init__(props)
         self.ambient = read_rgb(props, PLUGIN, "ambient", 0.05)
         self.shadows = read_string(props, PLUGIN, "shadows", "soft")
@@ -76,13 +94,14 @@ class SDFPhong(mi.SamplingIntegrator):
         self.fog_exponent = read_float(props, PLUGIN, "fog_exponent", 3.0, positive=True)
         self.fog_color = read_rgb(props, PLUGIN, "fog_color", 0.0) if "fog_color" in props else None
         self.settings = read_tracer_settings(props, PLUGIN)
+        self.warp = bool(props.get("warp", False))
         aovs = [a.strip() for a in read_string(props, PLUGIN, "aovs", "").split(",") if a.strip()]
         for a in aovs:
             if a not in AOVS:
                 fail(PLUGIN, "aovs", f"has unknown channel {a!r}; known: {', '.join(AOVS)}")
         self.aovs = aovs
         reject_unknown(props, PLUGIN, ["ambient", "shadows", "shadow_k", "shadow_max_steps",
-                                       "fog_density", "fog_exponent", "fog_color", "aovs"]
+                                       "fog_density", "fog_exponent", "fog_color", "aovs", "warp"]
                        + TRACER_PROPERTIES)
         self._density = dr.opaque(mi.Float, self.fog_density)
         self._ambient_accepted = [float(self.ambient[i][0]) for i in range(3)]
@@ -129,9 +148,10 @@ class SDFPhong(mi.SamplingIntegrator):
         return query.soft_shadow(scene, ray, self.shadow_k, self.shadow_max_steps, active,
                                  self.settings)
 
-    # ---- SamplingIntegrator ----------------------------------------------------------------
-    def sample(self, scene, sampler, ray, medium=None, active=True):
-        ray = mi.Ray3f(ray)
+    def shade(self, scene, sampler, ray, active):
+        """Radiance along ``ray``, whether it met anything, and the AOVs. Attached where the
+        caller resumed gradients (the hit follows the parameters, and the ray where it is
+        attached: ``warp``)."""
         si, steps = query.intersect_with_stats(scene, ray, active, self.settings)
         hit = si.is_valid()
         bsdf = si.bsdf(ray)
@@ -161,7 +181,45 @@ class SDFPhong(mi.SamplingIntegrator):
                 aovs += [dr.select(hit, c, 0.0) for c in (si.n.x, si.n.y, si.n.z)]
             else:
                 aovs.append(mi.Float(steps))
-        return mi.Spectrum(L), mi.Bool(True), aovs
+        return mi.Spectrum(L), hit, aovs
+
+    # ---- RBIntegrator ----------------------------------------------------------------------
+    def render_forward(self, scene, params, sensor=0, seed=0, spp=0):
+        if not self.warp:
+            return super().render_forward(scene, params, sensor, seed, spp)
+        return warp.render_forward(self, scene, params, sensor, seed, spp)
+
+    def render_backward(self, scene, params, grad_in, sensor=0, seed=0, spp=0):
+        if not self.warp:
+            return super().render_backward(scene, params, grad_in, sensor, seed, spp)
+        return warp.render_backward(self, scene, params, grad_in, sensor, seed, spp)
+
+    def sample(self, mode, scene, sampler, ray, δL=None, δaovs=None, state_in=None,
+               active=True, **kwargs):
+        """See ``mi.ad.integrators.common.RBIntegrator``: the primal phase shades detached;
+        the differential phases shade again with gradients resumed (the same sampler
+        replays the same light samples) and propagate through that one shading: forward
+        returns the radiance's derivative, backward accumulates δL · L into the parameters.
+        Nothing is replayed along a path: sdf_phong shades the first hit only."""
+        active = mi.Bool(active)
+        ray = mi.Ray3f(ray)
+        if mode == dr.ADMode.Primal:
+            L, hit, aovs = self.shade(scene, sampler, ray, active)
+            return L, mi.Bool(True), aovs, L
+        with dr.resume_grad():
+            L, hit, aovs = self.shade(scene, sampler, ray, active)
+            if mode == dr.ADMode.Forward:
+                attached = [v for v in (L, *aovs) if dr.grad_enabled(v)]
+                if attached:
+                    dr.forward_to(*attached)
+                return (dr.grad(L), mi.Bool(True), [dr.grad(a) for a in aovs],
+                        dr.detach(L))
+            adjoint = dr.sum(mi.Spectrum(δL) * L)
+            for a, δa in zip(aovs, δaovs or []):
+                adjoint += δa * a
+            if dr.grad_enabled(adjoint):
+                dr.backward_from(adjoint)
+        return dr.detach(L), mi.Bool(True), [dr.detach(a) for a in aovs], dr.detach(L)
 
     def traverse(self, cb):
         cb.put("ambient", self.ambient, mi.ParamFlags.NonDifferentiable)

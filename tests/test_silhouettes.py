@@ -1,8 +1,9 @@
-"""Silhouette derivatives of primary rays: ``sdf_path`` with ``warp`` (``mitsdf.warp``).
+"""Silhouette derivatives of primary rays: ``sdf_path`` and ``sdf_phong`` with ``warp``
+(``mitsdf.warp``).
 
-A flat-looking scene: a grey diffuse sdf_sphere lit only by a constant environment, which is
-also the background (sphere ~0.3, background 1), so that nearly all of the derivative of the
-image is at the silhouette. Gaussian film filter, 48x48. The derivative of sum(image * W), W a
+A flat-looking scene: a grey diffuse sdf_sphere lit only by a constant environment (sdf_path)
+or an ambient term (sdf_phong), the environment also the background (sphere ~0.3, background
+1), so that nearly all of the derivative of the image is at the silhouette. Gaussian film filter, 48x48. The derivative of sum(image * W), W a
 fixed smooth weight, is compared with central finite differences of high-spp renders (same
 seed): within 10% with ``warp``; without it the derivative is far off (the test can fail).
 """
@@ -23,7 +24,12 @@ _yy, _xx = np.mgrid[0:RES, 0:RES] / RES
 WEIGHTS = ((0.3 + _xx) * (1.0 + 0.3 * np.cos(2.0 * _yy)))[..., None] * np.array([1.0, 0.8, 0.6])
 
 
-def scene(warp, sensor="perspective", rfilter="gaussian"):
+INTEGRATORS = {"sdf_path": {"type": "sdf_path", "max_depth": 2},
+               "sdf_phong": {"type": "sdf_phong", "ambient": {"type": "rgb", "value": 1.0},
+                             "shadows": "none"}}
+
+
+def scene(warp, sensor="perspective", rfilter="gaussian", integrator="sdf_path"):
     sens = {"type": sensor, "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
             "film": {"type": "hdrfilm", "width": RES, "height": RES, "pixel_format": "rgb",
                      "rfilter": {"type": rfilter}},
@@ -33,7 +39,7 @@ def scene(warp, sensor="perspective", rfilter="gaussian"):
     else:
         sens["to_world"] = sens["to_world"] @ T().scale([1.3, 1.3, 1])
     return mi.load_dict({
-        "type": "scene", "integrator": {"type": "sdf_path", "max_depth": 2, "warp": warp},
+        "type": "scene", "integrator": dict(INTEGRATORS[integrator], warp=warp),
         "s": {"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
               "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.3}}},
         "env": {"type": "constant", "radiance": {"type": "rgb", "value": 1.0}},
@@ -70,43 +76,49 @@ def forward(sc, key):
     return float(np.sum(np.array(dr.grad(image), np.float64) * WEIGHTS))
 
 
-CASES = [("perspective", "s.radius"), ("perspective", "s.center"),
-         ("orthographic", "s.radius")]
+CASES = [("sdf_path", "perspective", "s.radius"), ("sdf_path", "perspective", "s.center"),
+         ("sdf_path", "orthographic", "s.radius"), ("sdf_phong", "perspective", "s.radius"),
+         ("sdf_phong", "perspective", "s.center")]
 
 
-@pytest.mark.parametrize("sensor, key", CASES, ids=[f"{s}-{k}" for s, k in CASES])
-def test01_warp_matches_finite_differences(sensor, key):
-    fd = finite_difference(scene(False, sensor), key)
-    ours = forward(scene(True, sensor), key)
-    plain = forward(scene(False, sensor), key)
-    print(f"{sensor} {key}: FD {fd:.2f}, warp {ours:.2f}, no warp {plain:.2f}")
+@pytest.mark.parametrize("integrator, sensor, key", CASES, ids=["-".join(c) for c in CASES])
+def test01_warp_matches_finite_differences(integrator, sensor, key):
+    fd = finite_difference(scene(False, sensor, integrator=integrator), key)
+    ours = forward(scene(True, sensor, integrator=integrator), key)
+    plain = forward(scene(False, sensor, integrator=integrator), key)
+    print(f"{integrator} {sensor} {key}: FD {fd:.2f}, warp {ours:.2f}, no warp {plain:.2f}")
     assert abs(fd) > 100.0
     assert abs(ours - fd) <= 0.1 * abs(fd), (ours, fd)
     assert abs(plain) < 0.5 * abs(fd), (plain, fd)   # without the warp: far off
 
 
-def test02_reverse_equals_forward():
+@pytest.mark.parametrize("integrator", sorted(INTEGRATORS))
+def test02_reverse_equals_forward(integrator):
     """The same derivative in reverse and forward mode (render_backward / render_forward)."""
-    sc = scene(True)
+    sc = scene(True, integrator=integrator)
     params = mi.traverse(sc)
     dr.enable_grad(params["s.radius"])
     params.update()
     image = mi.render(sc, params, seed=SEED)
     dr.backward(dr.sum(image * mi.TensorXf(WEIGHTS.astype(np.float32)), axis=None))
     rev = float(dr.grad(params["s.radius"])[0])
-    fwd = forward(scene(True), "s.radius")
+    fwd = forward(scene(True, integrator=integrator), "s.radius")
     assert abs(rev - fwd) <= 1e-3 * abs(fwd), (rev, fwd)
 
 
-def test03_primal_unchanged_and_box_filter_refused():
-    a = np.array(mi.render(scene(True), seed=SEED))
-    b = np.array(mi.render(scene(False), seed=SEED))
-    assert np.array_equal(a, b)
-    sc = scene(True, rfilter="box")
+@pytest.mark.parametrize("integrator", sorted(INTEGRATORS))
+def test03_primal_unchanged_and_box_filter_refused(integrator):
+    a = np.array(mi.render(scene(True, integrator=integrator), seed=SEED))
+    b = np.array(mi.render(scene(False, integrator=integrator), seed=SEED))
+    # Equal up to rounding: the film's splats of neighbouring samples are added by atomics
+    # in whichever order the threads reach them (seen: a rare last-bit difference).
+    assert np.allclose(a, b, rtol=1e-6, atol=0), (np.abs(a - b).max(), (a != b).sum())
+    sc = scene(True, rfilter="box", integrator=integrator)
     params = mi.traverse(sc)
     dr.enable_grad(params["s.radius"])
     params.update()
     image = mi.render(sc, params, seed=SEED)
-    with pytest.raises(ValueError, match="filter"):
+    with pytest.raises(ValueError, match=f"{integrator}: warp needs a smooth reconstruction "
+                       "filter"):
         dr.forward(params["s.radius"])
     del image   # kept alive until the forward pass has reached the render
