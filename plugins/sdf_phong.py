@@ -202,12 +202,13 @@ class SDFPhong(RBIntegrator):
         returns the radiance's derivative, backward accumulates δL · L into the parameters.
         Nothing is replayed along a path: sdf_phong shades the first hit only."""
         active = mi.Bool(active)
-        ray = mi.Ray3f(ray)
         if mode == dr.ADMode.Primal:
-            L, hit, aovs = self.shade(scene, sampler, ray, active)
+            L, hit, aovs = self.shade(scene, sampler, mi.Ray3f(ray), active)
             return L, mi.Bool(True), aovs, L
         with dr.resume_grad():
-            L, hit, aovs = self.shade(scene, sampler, ray, active)
+            # Copied with gradients on: a copy made while they are suspended (as the callers
+            # of the differential phases suspend them) would detach an attached ray (warp).
+            L, hit, aovs = self.shade(scene, sampler, mi.Ray3f(ray), active)
             if mode == dr.ADMode.Forward:
                 attached = [v for v in (L, *aovs) if dr.grad_enabled(v)]
                 if attached:

@@ -26,6 +26,8 @@ BAD = [
     ({"type": "sdf_phong", "epsilon_mode": "footprint"}, "sdf_phong", "epsilon_mode"),
     ({"type": "sdf_phong", "normals": "magic"}, "sdf_phong", "normals"),
     ({"type": "sdf_phong", "max_steps": 2.5}, "sdf_phong", "max_steps"),
+    ({"type": "sdf_phong", "max_depth": 3}, "sdf_phong", "max_depth"),
+    ({"type": "sdf_phong", "warp": 1.0}, "sdf_phong", "warp"),
 ]
 
 

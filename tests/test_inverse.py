@@ -19,7 +19,7 @@ def load_script():
 
 def test_inverse_cases_move_toward_targets():
     inverse = load_script()
-    for case in ("distortion", "torus"):
+    for case in ("silhouette", "distortion", "torus"):
         r = inverse.optimise(case, res=32, iterations=8, log=lambda *a: None)
         assert r["loss"][-1] < 0.8 * r["loss"][0], (case, r["loss"])
         for k, target in r["target"].items():
@@ -33,7 +33,7 @@ def test_inverse_cli_writes_outputs(tmp_path, capsys):
     inverse = load_script()
     assert inverse.main(["--out", str(tmp_path), "--iterations", "2", "--res", "16",
                          "--case", "all"]) == 0
-    for case in ("distortion", "torus"):
+    for case in ("silhouette", "distortion", "torus"):
         for suffix in ("_loss.png", "_strip.png", ".json"):
             assert (tmp_path / (case + suffix)).stat().st_size > 0
         data = json.loads((tmp_path / (case + ".json")).read_text())
