@@ -221,6 +221,8 @@ TRACER_TABLE_ROWS = """``quality``               string  tracer preset: "draft",
 ``normals``               string  "ad" (exact gradient) or "fd" (central differences)
 ``fd_step``               float   finite-difference step for ``normals`` "fd", > 0 (1e-4)
 ``relaxation_fallback``   boolean undo a relaxed step that may have skipped a surface (true)
+``closed_form``           boolean intersect the undistorted sphere, box, ellipsoid and plane
+                                  in closed form; false sphere-traces them too (true)
 """
 
 

@@ -16,7 +16,7 @@ import mitsuba as mi
 from mitsdf import bounds
 from mitsdf.shadow import soft_shadow as march_soft_shadow
 from mitsdf.shape_record import widened
-from mitsdf.tracer import TraceResult, sphere_trace
+from mitsdf.tracer import TraceResult, hit_tolerance, sphere_trace
 
 
 # Relative step of the attached normal's central differences (see ``attach_hit``).
@@ -53,14 +53,33 @@ def trace(record, ray, settings, tmax, active=True):
     nothing here records an AD graph."""
     ray = detached(ray)
     o, d = local_ray(record, ray)
-    if record.exact is not None:
-        t = record.exact(o, d, record.params)
-        hit = mi.Bool(active) & (t >= 0) & (t <= tmax) & dr.isfinite(t)
-        zero = mi.UInt32(0)
-        return TraceResult(dr.select(hit, t, dr.inf), hit, zero, mi.Bool(False))
+    if record.exact is not None and settings.closed_form:
+        return _closed_form(record, o, d, settings, tmax, active)
     t0, t1 = clip(record.bound, o, d)
+    if record.bound[0] == "slab":
+        # From the solid's side of a slab (a plane's, which hugs the surface) the march starts
+        # at the origin: at the slab's entry it would begin within tolerance of the surface,
+        # which counts as outside, and miss the exit.
+        _, n, lo, _ = record.bound
+        t0 = dr.select(dr.dot(n, o) < lo, 0.0, t0)
     return sphere_trace(record.local_distance, o, d, t0, dr.minimum(t1, tmax),
                         _step_scale(record, d, settings), settings, active)
+
+
+def _closed_form(record, o, d, settings, tmax, active):
+    """The hit of an undistorted primitive from its closed form (``record.exact``: where the
+    line enters and leaves the solid), by the tracer's rules: a ray starting clearly inside
+    (deeper than the hit tolerance) is hit where it leaves; a start within tolerance of the
+    surface counts as outside, hit at its start if the ray goes through the solid, not if it
+    leaves the surface."""
+    t_in, t_out = record.exact(o, d, record.params)
+    scale = dr.rcp(dr.norm(d))
+    tol = hit_tolerance(mi.Float(0.0), dr.norm(o) * scale, settings)
+    inside = record.local_distance(o) * scale < -tol
+    t = dr.select(inside, t_out, dr.select(t_in >= 0.0, t_in,
+                                           dr.select(t_out > tol, 0.0, dr.inf)))
+    hit = mi.Bool(active) & (t <= tmax) & dr.isfinite(t)
+    return TraceResult(dr.select(hit, t, dr.inf), hit, mi.UInt32(0), mi.Bool(False))
 
 
 def soft_shadow(record, ray, tmax, k, max_steps, settings, active=True):

@@ -102,6 +102,8 @@ class TracerSettings:
     lipschitz_scale: float = 1.0    # multiplies the Lipschitz bound; < 1 steps further (unsafe)
     normals: str = "ad"             # "ad": exact gradient by AD; "fd": central differences
     fd_step: float = 1e-4           # finite-difference step (local units) for normals="fd"
+    closed_form: bool = True        # undistorted sphere, box, ellipsoid, plane: intersected
+                                    # in closed form (mitsdf.intersections); False: traced
 
     def __post_init__(self):
         def bad(name, why):
@@ -122,6 +124,9 @@ class TracerSettings:
             bad("normals", f"must be 'ad' or 'fd' (got {self.normals!r})")
         if not self.fd_step > 0:
             bad("fd_step", f"must be > 0 (got {self.fd_step!r})")
+        for name in ("relaxation_fallback", "closed_form"):
+            if not isinstance(getattr(self, name), bool):
+                bad(name, f"must be a boolean (got {getattr(self, name)!r})")
 
     @classmethod
     def preset(cls, quality, **overrides):

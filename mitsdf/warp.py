@@ -1,6 +1,7 @@
-"""Silhouette derivatives of primary rays: a warp field built from the SDFs, after Vicini,
-Speierer and Jakob 2022 ("Differentiable signed distance function rendering"), used by
-``sdf_path`` and ``sdf_phong`` with ``warp`` true.
+"""Silhouette derivatives of primary rays (and, ``emitter_term``, the shadow edges cast on what
+they see): warp fields built from the SDFs, after Vicini, Speierer and Jakob 2022
+("Differentiable signed distance function rendering"), used by ``sdf_path`` and ``sdf_phong``
+with ``warp`` true (shadow edges: ``sdf_path`` only).
 
 The pixel integral I_p = int h(x_p - u) L(u, theta) du over film positions u (h the smooth
 reconstruction filter) is reparameterised by u = u' + V(u') - detach(V(u')), V a film-space
@@ -24,6 +25,29 @@ and orthographic alike). V = sum w_k du_k / (W0 + sum w_k). At a silhouette the 
 concentrate at the grazing point, where v is the silhouette's motion (a bias of order EPS / R
 relative, R the curvature radius). div V is taken by central differences of V in film space.
 
+Shadow edges (``emitter_term``, integrators with ``EMITTER_WARP``). The emitter sample of the
+first bounce's next-event estimation (the surface the primary ray meets, SDF or native) has
+a direction d; the integral over directions is reparameterised by d' = normalize(d + V),
+V tangent to the sphere of directions, built by the same ``_field`` on the shadow ray (its
+Jacobian: the tangent frame of d, the origin fixed; points up to the emitter sample). Its
+velocity is the level set's relative to the shadow ray's own motion at a fixed sample, as
+``prb`` attaches the sample (towards a fixed point of the emitter from the attached surface
+point). The term N = mis * bsdf(d') * weight * (1 + div V - detach(div V)), everything but
+V and div V detached and the visibility that of d, enters the splat as N - detach(N) (primal
+0): ``sample``'s replay gives the rest of that sample's derivative. This field must vanish at
+the emitter's own outline (seen from the shading point a discontinuity that does not move):
+its background weight is that of a point ``K_EM * EPS_EM`` from the surface, so that it is
+concentrated at the shadow edges (measured with ``EPS_EM`` 1e-2 and ``K_EM`` 4, i.e. spread
+over the small light: -5% to -10%; with K_EM 2, -12% from the normalisation). Measured
+(tests/test_shadow_edges.py, a sphere's shadow on a native floor from a sphere light of
+radius 0.15, 16 spp): radius -2247 (FD -2264), centre -1329 (-1358), a distorted sphere's
+distort_beta 1164 (1159). Not handled: later bounces' shadow edges, the BSDF-sampled side
+of the first bounce's direct light (its MIS share), delta emitters (point, spot, directional:
+their shadow edges need a warp in the shading point, not in the sample), a textured
+emitter's radiance along d' (evaluated at d). Cost (that scene, 48x48 at 16 spp, 2 cores,
+warm): forward gradient render 42 -> 63 ms, reverse 32 -> 39 ms (one shadow ray and one
+attached intersection more per sample, five fields on ``POINTS`` points).
+
 Limits: the level-set motion is the silhouette's motion only where the surface is smooth: at
 sharp edges (sdf_box) the warp is biased (measured: -15% on a box's half extent); box-bounded
 shapes only (planes take no part); points are not cut at the first hit, so
@@ -38,6 +62,7 @@ one distance and gradient evaluation per shape, not ``POINTS``.
 
 import drjit as dr
 import mitsuba as mi
+from mitsuba.ad.integrators.common import mis_weight
 
 from mitsdf import bounds, query
 from mitsdf.shape_record import attached
@@ -50,6 +75,14 @@ DELTA = 1.0        # weight of the grazing term (grad f . d)^2 / |grad f|^2
 W0 = 1.0           # background weight: V tends to 0 far from every surface
 H_JAC = 1e-2       # film-space step (pixels) of the camera Jacobian
 H_DIV = 5e-2       # film-space step (pixels) of the divergence
+# The emitter sample's field (``emitter_term``) must vanish at the edge of the emitter as seen
+# from the shading point (a discontinuity that does not move): its background weight is that
+# of a point K_EM * EPS_EM from the surface, so that V is a shadow edge's motion within a few
+# EPS_EM of its grazing point (a bias of 1 / K_EM^3 at most) and tends to 0 beyond.
+EPS_EM = 3e-3      # weight regulariser (world units)
+K_EM = 4.0
+W0_EM = 1.0 / (K_EM * EPS_EM) ** 3
+H_EM = 3e-4        # step (radians, in the sphere of directions) of its divergence
 
 
 def check(plugin, sensor):
@@ -82,19 +115,27 @@ def _perp(v, d):
     return v - dr.dot(v, d) * d
 
 
-def _field(pairs, ray, jo, jd):
-    """V at the rays ``ray`` (detached), with camera Jacobian columns jo, jd (dray/du): the
-    ``POINTS`` points of each ray in one wide array (ray-major), summed per ray."""
+def _field(pairs, ray, jo, jd, moving=None, eps=EPS, w0=W0):
+    """V at the rays ``ray`` (detached; points o + t d, 0 <= t <= maxt, d not necessarily
+    normalised), with Jacobian columns jo, jd (d origin / du, d d / du): the ``POINTS`` points
+    of each ray in one wide array (ray-major), summed per ray. ``moving``: (o, d) attached
+    (primal those of ``ray``) where the ray itself moves with the parameters at fixed u (a
+    shadow ray from an attached point to an attached emitter sample): the velocity is then the
+    level set's relative to the ray's point. ``eps``, ``w0``: the weights' regulariser and
+    background weight."""
     m = dr.width(ray.o)
     j = dr.arange(mi.UInt32, m * POINTS)
     r = j // POINTS
     frac = (mi.Float(j % POINTS) + 0.5) / POINTS
     o, dw = _gather(ray.o, r), _gather(ray.d, r)
+    if moving is not None:
+        o_att, dw_att = _gather(moving[0], r), _gather(moving[1], r)
+    maxt = dr.gather(mi.Float, ray.maxt, r) if dr.width(ray.maxt) > 1 else mi.Float(ray.maxt)
     d = dr.normalize(dw)
     jo = tuple(_gather(c, r) for c in jo)
     jd = tuple(_gather(c, r) for c in jd)
     num = mi.Vector2f(0.0)
-    den = mi.Float(W0)
+    den = mi.Float(w0)
     for record, arecord in pairs:
         v = record.values
         o_l = v["to_local"] @ o - v["center"]
@@ -102,7 +143,7 @@ def _field(pairs, ray, jo, jd):
         lo, hi = record.bound[1], record.bound[2]
         mid, half = 0.5 * (lo + hi), 0.5 * GROW * (hi - lo)
         t0, t1 = bounds.clip_box(o_l, d_l, mid - half, mid + half)
-        t0 = dr.maximum(t0, 0.0)
+        t0, t1 = dr.maximum(t0, 0.0), dr.minimum(t1, maxt)
         valid = t1 > t0
         # Rays missing the box (t0, t1 maybe infinite): harmless finite points of weight 0.
         t0, t1 = dr.select(valid, t0, 0.0), dr.select(valid, t1, 0.0)
@@ -111,7 +152,7 @@ def _field(pairs, ray, jo, jd):
         # The distance once per point: attached (for the level set's motion below); its
         # primal is the detached record's value at the same point.
         av = arecord.values
-        x = dr.fma(dw, t, o)
+        x = dr.fma(dw, t, o) if moving is None else dr.fma(dw_att, t, o_att)
         fa = arecord.local_distance(av["to_local"] @ x - av["center"])
         f = dr.detach(fa)
         g = local_gradient(record, q)
@@ -121,11 +162,13 @@ def _field(pairs, ray, jo, jd):
         taper = dr.square(dr.maximum(1.0 - dr.square(rq.x), 0.0)) * \
             dr.square(dr.maximum(1.0 - dr.square(rq.y), 0.0)) * \
             dr.square(dr.maximum(1.0 - dr.square(rq.z), 0.0))
-        w = taper / dr.power(EPS + dr.abs(f) + DELTA * dr.square(dr.dot(gw, d)) / g2, 3)
+        w = taper / dr.power(eps + dr.abs(f) + DELTA * dr.square(dr.dot(gw, d)) / g2, 3)
         w = dr.select(valid, w, 0.0)
-        # The level set's motion at the detached world point x: only its derivative.
+        # The level set's motion at the world point x (relative to x's own where ``moving``):
+        # only its derivative.
         vel = -(fa - dr.detach(fa)) * gw / g2
-        # Film displacement du with (jo + t jd) du = vel, perpendicular to the ray.
+        # Displacement du (film or sample space) with (jo + t jd) du = vel, perpendicular to
+        # the ray.
         a1 = _perp(jo[0] + t * jd[0], d)
         a2 = _perp(jo[1] + t * jd[1], d)
         b = _perp(vel, d)
@@ -151,8 +194,7 @@ def reparameterise(scene, sensor, pos, time):
     """Attached film positions u = pos + V - detach(V) and the Jacobian weight
     1 + div V - detach(div V) (primal values pos and 1), or (pos, 1) where no SDF parameter
     has gradients enabled. Call with gradients resumed."""
-    pairs = [(s.record, attached(s.record)) for s in query.sdf_shapes(scene)]
-    pairs = [(r, a) for r, a in pairs if a is not None and r.bound[0] == "box"]
+    pairs = _sdf_pairs(scene)
     if not pairs:
         return pos, mi.Float(1.0)
     pos = dr.detach(pos)
@@ -190,6 +232,81 @@ def reparameterise(scene, sensor, pos, time):
     return pos + V, 1.0 + div
 
 
+def _sdf_pairs(scene):
+    """(record, attached record) of the box-bounded SDF shapes with gradients enabled."""
+    pairs = [(s.record, attached(s.record)) for s in query.sdf_shapes(scene)]
+    return [(r, a) for r, a in pairs if a is not None and r.bound[0] == "box"]
+
+
+def emitter_term(integ, scene, sampler, ray, ray_att):
+    """The shadow edges of the first bounce's next-event estimation: N - detach(N) (primal 0),
+    N that sample's contribution with its direction d warped, d' = normalize(d + V) (V primal
+    0, perpendicular to d), times the Jacobian 1 + div V - detach(div V), all else detached
+    (``sample``'s replay differentiates the rest); or None where no SDF parameter has
+    gradients enabled. The sample is the one ``integ.sample`` draws first (the sampler's next
+    2-D sample), at the surface that the primary rays ``ray`` meet (``ray_att``: attached).
+    Call with gradients suspended."""
+    with dr.resume_grad():
+        pairs = _sdf_pairs(scene)
+        if not pairs:
+            return None
+        si_att = integ.intersect(scene, ray_att, mi.Bool(True))
+    si = dr.detach(si_att)
+    on = si.is_valid()
+    if integ.hide_emitters:
+        on &= si.emitter(scene) == None   # noqa: E711 (sample() skips those hits)
+    bsdf = si.bsdf(ray)
+    on &= mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+    ds, em_weight = scene.sample_emitter_direction(si, sampler.clone().next_2d(), False, on)
+    on &= (ds.pdf != 0.0) & ~ds.delta & dr.any(em_weight != 0.0)
+    on &= integ.visible(scene, si, ds, on)
+    infinite = ~dr.isfinite(ds.dist) | \
+        mi.has_flag(ds.emitter.flags(), mi.EmitterFlags.Infinite)
+    # The field in the tangent plane of the sphere of directions: coordinates (a, b) of
+    # normalize(d + a e1 + b e2); its Jacobian columns e1, e2 (of the ray's direction: the
+    # origin does not move with (a, b)).
+    e1, e2 = mi.coordinate_system(ds.d)
+    n = dr.width(ds.d)
+    idx = dr.arange(mi.UInt32, 5 * n) % n
+    which = dr.arange(mi.UInt32, 5 * n) // n
+    a, b = mi.Float(0.0), mi.Float(0.0)
+    for i, (x, y) in enumerate(((H_EM, 0.0), (-H_EM, 0.0), (0.0, H_EM), (0.0, -H_EM))):
+        a = dr.select(which == i + 1, x, a)
+        b = dr.select(which == i + 1, y, b)
+    e1_5, e2_5 = _gather(e1, idx), _gather(e2, idx)
+    d5 = dr.normalize(_gather(ds.d, idx) + a * e1_5 + b * e2_5)
+    o5 = _gather(si.p, idx)
+    dist5 = dr.gather(mi.Float, ds.dist, idx)
+    inf5 = dr.gather(mi.Bool, infinite, idx)
+    ray5 = mi.Ray3f(o5, d5)
+    ray5.maxt = dr.select(inf5, dr.largest(mi.Float), dist5)
+    with dr.resume_grad():
+        # The shadow ray's own motion at a fixed sample, as ``sample`` attaches it (prb's):
+        # from the attached surface point towards a fixed point of a finite emitter, along a
+        # fixed direction for an infinite one.
+        o_att = _gather(si_att.p, idx)
+        pivot = dr.fma(d5, dist5, o5)
+        d_att = dr.select(inf5, d5, dr.normalize(dr.select(inf5, d5, pivot) - o_att))
+        zero = mi.Vector3f(0.0)
+        V5 = _field(pairs, ray5, (zero, zero), (e1_5, e2_5), (o_att, d_att), EPS_EM,
+                    W0_EM)
+
+        def part(i):
+            return _gather(V5, dr.arange(mi.UInt32, n) + i * n)
+
+        V = part(0)
+        div = ((part(1).x - part(2).x) + (part(3).y - part(4).y)) / (2.0 * H_EM)
+        V = V.x * e1 + V.y * e2
+        det = 1.0 + div
+    with dr.resume_grad(V, det):
+        # As the loop's emitter sample at depth 0 (throughput 1), through V and det only.
+        d = dr.replace_grad(ds.d, dr.normalize(ds.d + V))
+        bsdf_val, bsdf_pdf = bsdf.eval_pdf(mi.BSDFContext(), si, si.to_local(d), on)
+        N = mis_weight(ds.pdf, bsdf_pdf) * bsdf_val * em_weight * det
+        N = dr.select(on, N, 0.0)
+        return N - dr.detach(N)
+
+
 def _primal_pass(integ, scene, sensor, seed, spp):
     """What both derivative renders share: the primal samples and the reparameterised
     primary rays (attached to the warp, their primal value the sensor's)."""
@@ -208,69 +325,99 @@ def _primal_pass(integ, scene, sensor, seed, spp):
             ray_att = mi.Ray3f(dr.replace_grad(ray.o, ray_att.o),
                                dr.replace_grad(ray.d, ray_att.d), ray.maxt, ray.time,
                                ray.wavelengths)
-    return sensor, sampler, spp, ray, weight, pos, L, valid, aovs, state_out, u, det, ray_att
+        # Where the integrator's first bounce samples emitters (``EMITTER_WARP``): the shadow
+        # edges of that sample, a term added to the splatted radiance (primal 0).
+        N = None
+        if getattr(integ, "EMITTER_WARP", False) and integ.max_depth > 1:
+            N = emitter_term(integ, scene, sampler, ray, ray_att)
+    return (sensor, sampler, spp, ray, weight, pos, L, valid, aovs, state_out, u, det, ray_att,
+            mi.Spectrum(0.0) if N is None else N)
+
+
+def _ray_leaf(ray_att):
+    """A detached copy of the attached primary rays whose origin and direction are AD leaves.
+    The differential phase runs on it; its derivatives with respect to the rays are chained
+    to the warp by hand (forward: set from ``ray_att``'s; reverse: read back and pushed
+    through ``ray_att``), so that no traversal inside the integrator has to reach through
+    the warp's graph, which lies outside the integrator's symbolic loop."""
+    with dr.resume_grad():
+        leaf = mi.Ray3f(dr.detach(ray_att.o), dr.detach(ray_att.d), ray_att.maxt,
+                        ray_att.time, ray_att.wavelengths)
+        dr.enable_grad(leaf.o, leaf.d)
+    return leaf
+
+
+def _splat(film, spp, pos, value, weight, alpha, aovs, wavelengths):
+    from mitsuba.ad.integrators.common import ADIntegrator
+    block = film.create_block()
+    block.set_coalesce(block.coalesce() and spp >= 4)
+    ADIntegrator._splat_to_block(block, film, pos, value=value, weight=weight, alpha=alpha,
+                                 aovs=aovs, wavelengths=wavelengths)
+    film.put_block(block)
+    return film.develop()
 
 
 def render_forward(integ, scene, params, sensor, seed, spp):
-    """``RBIntegrator.render_forward`` with the primary rays reparameterised."""
-    from mitsuba.ad.integrators.common import ADIntegrator
+    """``RBIntegrator.render_forward`` with the primary rays reparameterised.
+
+    One traversal gives the splat's derivative (through its position u, the Jacobian weight
+    and the emitter term) and the rays' (through u). It keeps every gradient (ClearNone):
+    a traversal that clears its inputs would leave the differential phase below without
+    the parameters' gradients (measured: the interior term vanished). The graphs it leaves
+    behind are this function's own and die with it."""
     (sensor, sampler, spp, ray, weight, pos, L, valid, aovs, state_out, u, det,
-     ray_att) = _primal_pass(integ, scene, sensor, seed, spp)
+     ray_att, N) = _primal_pass(integ, scene, sensor, seed, spp)
     film = sensor.film()
     with dr.suspend_grad():
-        δL, valid_2, δaovs, _ = integ.sample(
-            mode=dr.ADMode.Forward, scene=scene, sampler=sampler, ray=ray_att,
-            depth=mi.UInt32(0), δL=None, δaovs=None, state_in=state_out,
-            active=mi.Bool(True))
-        alpha = dr.select(valid_2, mi.Float(1), mi.Float(0))
-        block = film.create_block()
-        block.set_coalesce(block.coalesce() and spp >= 4)
-        ADIntegrator._splat_to_block(block, film, pos, value=δL * weight, weight=1.0,
-                                     alpha=alpha, aovs=[a * weight for a in δaovs],
-                                     wavelengths=ray.wavelengths)
-        film.put_block(block)
-        grad = film.develop()
-        # The sample weight's and the splat position's derivatives.
-        film.clear()
+        alpha = dr.select(valid, mi.Float(1), mi.Float(0))
         with dr.resume_grad():
-            block = film.create_block()
-            block.set_coalesce(block.coalesce() and spp >= 4)
-            ADIntegrator._splat_to_block(block, film, u, value=L * weight * det, weight=det,
-                                         alpha=alpha, aovs=[a * weight * det for a in aovs],
-                                         wavelengths=ray.wavelengths)
-            film.put_block(block)
-            image = film.develop()
-            dr.forward_to(image)
-            grad = grad + dr.grad(image)
+            image = _splat(film, spp, u, (L + N) * weight * det, det, alpha,
+                           [a * weight * det for a in aovs], ray.wavelengths)
+            dr.forward_to(image, ray_att.o, ray_att.d, flags=dr.ADFlag.ClearNone)
+            grad_splat = dr.grad(image)
+            go, gd = dr.grad(ray_att.o), dr.grad(ray_att.d)
+            dr.eval(grad_splat, go, gd)
+        film.clear()
+        leaf = _ray_leaf(ray_att)
+        with dr.resume_grad():
+            dr.set_grad(leaf.o, go)
+            dr.set_grad(leaf.d, gd)
+        δL, valid_2, δaovs, _ = integ.sample(
+            mode=dr.ADMode.Forward, scene=scene, sampler=sampler, ray=leaf,
+            depth=mi.UInt32(0), δL=None, δaovs=None, state_in=dr.detach(state_out),
+            active=mi.Bool(True))
+        grad = _splat(film, spp, pos, δL * weight, 1.0,
+                      dr.select(valid_2, mi.Float(1), mi.Float(0)),
+                      [a * weight for a in δaovs], ray.wavelengths) + grad_splat
     return grad
 
 
 def render_backward(integ, scene, params, grad_in, sensor, seed, spp):
-    """``RBIntegrator.render_backward`` with the primary rays reparameterised."""
-    from mitsuba.ad.integrators.common import ADIntegrator
+    """``RBIntegrator.render_backward`` with the primary rays reparameterised: the splat's
+    traversal (its position, weight and emitter term; it yields δL and keeps the warp's
+    edges), the differential phase on leaf rays, then the rays' adjoint through the warp."""
     (sensor, sampler, spp, ray, weight, pos, L, valid, aovs, state_out, u, det,
-     ray_att) = _primal_pass(integ, scene, sensor, seed, spp)
+     ray_att, N) = _primal_pass(integ, scene, sensor, seed, spp)
     film = sensor.film()
     with dr.suspend_grad():
         with dr.resume_grad():
-            # The splat: the image gradient reaches L (its adjoint, δL) and, through the
-            # splat position and the Jacobian weight, the parameters. The edges stay: the
-            # attached primary ray shares them.
-            dr.enable_grad(L, aovs)
-            block = film.create_block()
-            block.set_coalesce(block.coalesce() and spp >= 4)
-            ADIntegrator._splat_to_block(
-                block, film, u, value=L * weight * det, weight=det,
-                alpha=dr.select(valid, mi.Float(1), mi.Float(0)),
-                aovs=[a * weight * det for a in aovs], wavelengths=ray.wavelengths)
-            film.put_block(block)
-            image = film.develop()
+            L_leaf = dr.detach(L)
+            aov_leaves = [dr.detach(a) for a in aovs]
+            dr.enable_grad(L_leaf, aov_leaves)
+            image = _splat(film, spp, u, (L_leaf + N) * weight * det, det,
+                           dr.select(valid, mi.Float(1), mi.Float(0)),
+                           [a * weight * det for a in aov_leaves], ray.wavelengths)
             dr.set_grad(image, grad_in)
             dr.enqueue(dr.ADMode.Backward, image)
             dr.traverse(dr.ADMode.Backward, flags=dr.ADFlag.ClearVertices)
-            δL = dr.grad(L)
-            δaovs = dr.grad(aovs)
-        L = dr.detach(L)
-        integ.sample(mode=dr.ADMode.Backward, scene=scene, sampler=sampler, ray=ray_att,
-                     depth=mi.UInt32(0), δL=δL, δaovs=δaovs, state_in=state_out,
+            δL = dr.grad(L_leaf)
+            δaovs = dr.grad(aov_leaves)
+        film.clear()
+        leaf = _ray_leaf(ray_att)
+        integ.sample(mode=dr.ADMode.Backward, scene=scene, sampler=sampler, ray=leaf,
+                     depth=mi.UInt32(0), δL=δL, δaovs=δaovs, state_in=dr.detach(state_out),
                      active=mi.Bool(True))
+        with dr.resume_grad():
+            motion = dr.dot(dr.grad(leaf.o), ray_att.o) + dr.dot(dr.grad(leaf.d), ray_att.d)
+            if dr.grad_enabled(motion):
+                dr.backward_from(motion)

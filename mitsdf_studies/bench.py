@@ -290,13 +290,18 @@ def run(out, tiny=False):
     works = [sphere_workload("sdf", res), work_full, grazing_workload(*graze)]
     angle = pixel_angle(work_full.scene)
     for work in works:
+        # The undistorted sphere is studied traced: in its default closed form no tracer
+        # setting would matter (the peers below time both).
+        base = {"closed_form": False} if work.name.startswith("sphere") else {}
         ref_img = render(work.scene, work.integrator(TracerSettings(**ACCURATE)))
-        rows = [dict(group="default", label="default", **measure(work, default, runs, ref_img))]
+        rows = [dict(group="default", label="default",
+                     **measure(work, TracerSettings.make(default, **base), runs, ref_img))]
         for group, label, over in TINY_SWEEPS if tiny else sweeps(angle):
             if group == "lipschitz" and work.name.startswith("sphere"):
                 continue                     # an undistorted sphere has L = 1 either way
+            settings = TracerSettings.make(None, **{**base, **over})
             rows.append(dict(group=group, label=label,
-                             **measure(work, TracerSettings.make(None, **over), runs, ref_img)))
+                             **measure(work, settings, runs, ref_img)))
             progress(f"{work.name}: {label}")
         results["workloads"][work.name] = rows
 
@@ -367,9 +372,10 @@ def peers(res, runs):
     analytic = sphere_workload("analytic", res)
     integ = analytic.integrator(TracerSettings())
     ref_img = render(analytic.scene, integ)
-    for kind in ("analytic", "sdf", "grid64", "grid128"):
-        work = analytic if kind == "analytic" else sphere_workload(kind, res)
-        integ = work.integrator(TracerSettings())
+    for kind in ("analytic", "sdf", "sdf_traced", "grid64", "grid128"):
+        work = (analytic if kind == "analytic" else
+                sphere_workload("sdf" if kind == "sdf_traced" else kind, res))
+        integ = work.integrator(TracerSettings(closed_form=kind != "sdf_traced"))
         ms = timed(lambda: render(work.scene, integ), runs)
         img = render(work.scene, integ)
         rows[kind] = {"ms": ms, "rmse_vs_analytic": float(np.sqrt(np.mean((img - ref_img) ** 2)))}

@@ -42,17 +42,21 @@ def missed(r):
     sphere = {x["label"]: x for x in r["workloads"]["sphere:sdf"]}
     newton = m["defaults"]["newton_steps"]
     notes = []
+    traced = p["sdf_traced"]["ms"] / p["analytic"]["ms"]
     if not t["sphere time / analytic"]["met"]:
         ratio = t["sphere time / analytic"]["value"]
-        n0 = sphere.get("newton_steps=0")
-        extra = (f" Without Newton polishing it takes {n0['ms']:.1f} ms "
-                 f"(x{n0['ms'] / p['analytic']['ms']:.2f}) but p99 dt/t rises from "
-                 f"{sphere['default']['dt_p99']:.1e} to {n0['dt_p99']:.1e}." if n0 else "")
-        notes.append(f"- The SDF sphere takes x{ratio:.2f} the analytic sphere's time: after the "
-                     f"march ({sphere['default']['steps_mean']:.1f} steps on average) every ray "
-                     f"near the shape pays for the polish ({newton} Newton iterations, each a "
-                     "forward-AD evaluation of the distance), the graze check and the AD normal, "
-                     "where the analytic sphere solves one quadratic." + extra)
+        notes.append(f"- The SDF sphere takes x{ratio:.2f} the analytic sphere's time in its "
+                     "closed form (one float64 quadratic, as Mitsuba's sphere solves, plus "
+                     "mitsdf's own normal and uv).")
+    n0 = sphere.get("newton_steps=0")
+    extra = (f" Without Newton polishing it takes {n0['ms']:.1f} ms "
+             f"(x{n0['ms'] / p['analytic']['ms']:.2f}) but p99 dt/t rises from "
+             f"{sphere['default']['dt_p99']:.1e} to {n0['dt_p99']:.1e}." if n0 else "")
+    notes.append(f"- For the tracer itself: sphere-traced (`closed_form` false), the SDF "
+                 f"sphere takes x{traced:.2f} the analytic sphere's time: after the march "
+                 f"({sphere['default']['steps_mean']:.1f} steps on average) every ray near the "
+                 f"shape pays for the polish ({newton} Newton iterations, each a forward-AD "
+                 "evaluation of the distance), the graze check and the AD normal." + extra)
     g, e = t["sdfgrid64 time / sphere"], t["sdfgrid64 error / sphere"]
     if not (g["met"] and e["met"]):
         notes.append(f"- `sdfgrid` 64^3 is x{g['value']:.2f} slower than the SDF sphere (target "
@@ -122,13 +126,17 @@ def write_report(r, out):
     for k, v in r["targets"].items():
         lines.append(f"| {k} ({goal(v)}) | {v['value']:.3g} | {'yes' if v['met'] else 'no'} |")
     sd = sphere_default(r)
-    lines += ["", f"Sphere accuracy at the defaults: hit/miss disagreement {sd['disagree']:.2g}, "
+    lines += ["", "Sphere accuracy, sphere-traced at the default settings (an undistorted "
+              "sphere is intersected in closed form unless `closed_form` is false): hit/miss "
+              f"disagreement {sd['disagree']:.2g}, "
               f"p99 dt/t {sd['dt_p99']:.2g}.", "", missed(r)]
     p = r["peers"]
     res = m["sphere_res"]
     lines += ["", f"## Peers (one sphere, {res}x{res}, same integrator and image)", "",
               "| renderer | ms/frame | x the SDF sphere | image RMSE vs analytic |", "|---|---|---|---|"]
-    for k, label in [("analytic", "Mitsuba analytic `sphere`"), ("sdf", "mitsdf `sdf_sphere`"),
+    for k, label in [("analytic", "Mitsuba analytic `sphere`"),
+                     ("sdf", "mitsdf `sdf_sphere` (default: closed form)"),
+                     ("sdf_traced", "mitsdf `sdf_sphere`, sphere-traced (`closed_form` false)"),
                      ("grid64", "Mitsuba `sdfgrid` 64^3"), ("grid128", "Mitsuba `sdfgrid` 128^3"),
                      ("numpy", "NumPy float32 sphere tracer")]:
         lines.append(f"| {label} | {p[k]['ms']:.1f} | {p[k]['ms'] / p['sdf']['ms']:.2f} | "

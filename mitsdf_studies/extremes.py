@@ -92,7 +92,10 @@ class Case:
 # ---- running mitsdf ---------------------------------------------------------------------------
 
 def trace(shape, o, d, **settings):
-    """Hits, normals and steps of one shape, and the wall time of the query."""
+    """Hits, normals and steps of one shape, and the wall time of the query. Sphere-traced
+    (``closed_form`` off) unless the case says otherwise: the study is of the march, which
+    an undistorted sphere, box or ellipsoid would skip by default."""
+    settings.setdefault("closed_form", False)
     scene = mi.load_dict({"type": "scene", "s": shape})
     t0 = time.perf_counter()
     t, n, steps = hits_and_steps(scene, o, d, **settings)
@@ -151,7 +154,7 @@ def grazing_rays(degrees, n, seed):
 
 def case_plane_grazing(degrees, n=1000, seed=2):
     o, d = grazing_rays(degrees, n, seed)
-    t, nn, steps, sec = trace({"type": "sdf_plane"}, o, d)
+    t, nn, steps, sec = trace({"type": "sdf_plane"}, o, d, closed_form=True)
     t_ref = plane_t(o, d, [0.0, 1.0, 0.0], 0.0)
     return compare(t, nn, steps, sec, t_ref, np.ones(n, bool), np.tile([0, 1.0, 0], (n, 1)))
 
@@ -193,7 +196,9 @@ def case_inside(kind, n=2000, seed=3):
     if kind == "plane":
         o[:, 1] = -rng.uniform(0.05, 0.5, n)
     d = unit(rng.normal(size=(n, 3)))
-    t, nn, steps, sec = trace(shape, o, d)
+    # The plane keeps its default closed form: marched from inside, the 0.1% of rays within
+    # ~0.4 degrees of it exhaust max_steps before they reach it (grazing, as from outside).
+    t, nn, steps, sec = trace(shape, o, d, closed_form=kind == "plane")
     out = compare(t, nn, steps, sec, ref(o, d), np.ones(n, bool))
     out["normal_along_ray"] = along_ray(nn, d, t)
     return out
@@ -304,7 +309,7 @@ CASES = [
 ] + [
     Case(f"plane, {deg:g} deg grazing", case_plane_grazing, dict(degrees=deg),
          (B("disagree", "==", 0), B("dt_max", "<=", 1e-5), B("steps_max", "==", 0)),
-         "an undistorted plane is never marched (closed form)")
+         "an undistorted plane is intersected in closed form (the default, kept here)")
     for deg in (0.5, 1, 2, 5, 10)
 ] + [
     Case(f"rippled plane (alpha 6, beta 0.05, y), {deg:g} deg", case_rippled_plane_grazing,
@@ -387,8 +392,9 @@ def write(path, memory=True):
     lines = ["# mitsdf at the extremes", "",
              "Written by `python -m mitsdf_studies.extremes --out FILE`; `tests/test_extremes.py` "
              "asserts every stated bound, taken from the same case list "
-             "(`mitsdf_studies.extremes.CASES`). Default tracer settings, llvm_ad_rgb. References: "
-             "float64 closed forms (sphere, box, ellipsoid, plane) or a dense float64 root search "
+             "(`mitsdf_studies.extremes.CASES`). Default tracer settings except `closed_form` off "
+             "(the march is studied; the undistorted plane keeps its closed form), llvm_ad_rgb. "
+             "References: float64 closed forms (sphere, box, ellipsoid, plane) or a dense float64 root search "
              "along each ray (distorted shapes, the torus). Disagreement counts hit/miss "
              "differences (for the spheres only on rays whose closest approach is farther than "
              "1e-3 t from the surface); time is the wall time of the query, compile included. "

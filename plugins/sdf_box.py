@@ -4,7 +4,9 @@
 ``half_extents``  vector half side lengths, each > 0 (1 1 1)
 ================= ====== ===========================
 
-Plus the common SDF parameters (see ``sdf_shape``). Distance: exact.
+Plus the common SDF parameters (see ``sdf_shape``). Distance: exact. Undistorted (no
+distortion, no remap), it is intersected in closed form (``mitsdf.intersections``) unless
+the tracer setting ``closed_form`` is false.
 
 uv: Mitsuba's ``cube`` layout, so that a texture maps onto ``sdf_box`` as onto a ``cube``
 whose ``to_world`` is this one's times a scale by ``half_extents``: every face maps onto the
@@ -35,7 +37,7 @@ abs(a_i) (the box scaled about its centre through the hit point), so uv stays in
 
 import mitsuba as mi
 
-from mitsdf import parameterisations, primitives
+from mitsdf import intersections, parameterisations, primitives
 from mitsdf.plugins.sdf_shape import Param, SDFShape
 
 
@@ -48,6 +50,8 @@ class SDFBox(SDFShape):
     @staticmethod
     def distance(q, params):
         return primitives.box(q, params["half_extents"])
+
+    exact_intersection = staticmethod(intersections.box)  # undistorted: closed form
 
     @staticmethod
     def uv(q, params):

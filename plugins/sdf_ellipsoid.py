@@ -7,7 +7,9 @@
 Plus the common SDF parameters (see ``sdf_shape``). Distance: a 1-Lipschitz *bound*, not the
 seed's (Quilez's) approximation, which overestimates the distance by up to ~3000x at an axis
 ratio of 1:100 and so lets rays step through the surface (see ``mitsdf.primitives``). The price
-is slower convergence on very elongated ellipsoids.
+is slower convergence on very elongated ellipsoids. Undistorted (no
+distortion, no remap), it is intersected in closed form (``mitsdf.intersections``) unless
+the tracer setting ``closed_form`` is false.
 
 uv: the angles of ``sdf_sphere`` (Mitsuba's ``sphere``) of q / radii, the ellipsoid being the
 unit sphere scaled by ``radii``: u = atan2(q_y / r_y, q_x / r_x) / (2 pi) in [0, 1), seam at
@@ -24,7 +26,7 @@ that of the direction of q / radii.
 
 import mitsuba as mi
 
-from mitsdf import parameterisations, primitives
+from mitsdf import intersections, parameterisations, primitives
 from mitsdf.plugins.sdf_shape import Param, SDFShape
 
 
@@ -37,6 +39,8 @@ class SDFEllipsoid(SDFShape):
     @staticmethod
     def distance(q, params):
         return primitives.ellipsoid(q, params["radii"])
+
+    exact_intersection = staticmethod(intersections.ellipsoid)  # undistorted: closed form
 
     @staticmethod
     def uv(q, params):

@@ -9,9 +9,11 @@ by path replay as Mitsuba's ``prb``.
 ``hide_emitters``         boolean hide directly visible emitters: the environment turns
                                   black, area lights show what lies behind them (false)
 {tracer_settings}
-``warp``                  boolean differentiate the silhouettes seen by primary rays, by a
-                                  warp field of the SDFs (``mitsdf.warp``); needs a smooth
-                                  film filter (e.g. gaussian) and a pinhole sensor (false)
+``warp``                  boolean differentiate the silhouettes seen by primary rays and
+                                  the shadow edges that SDF shapes cast on what
+                                  they see, by warp fields of the SDFs
+                                  (``mitsdf.warp``); needs a smooth film filter
+                                  (e.g. gaussian) and a pinhole sensor (false)
 ========================= ======= ===========================================================
 
 ``max_depth``, ``rr_depth`` and ``hide_emitters`` mean what they mean in Mitsuba's ``path``;
@@ -27,7 +29,13 @@ seen by primary rays are differentiated with ``warp`` true (a reparameterisation
 primary rays by a warp field of the SDFs, after Vicini, Speierer and Jakob 2022: see
 ``mitsdf.warp``; a gradient render costs about twice the plain one, the primal nothing
 more; within a few percent on smooth shapes, biased by ~15% at sharp edges
-such as a box's); silhouettes seen by bounce rays and shadow edges are not differentiated.
+such as a box's). With ``warp`` the shadow edges cast by SDF shapes onto the surfaces that
+primary rays meet (SDF or native) are differentiated too: the direction of that first
+bounce's emitter sample is warped by a second field (``mitsdf.warp.emitter_term``; within
+a few percent of finite differences on a sphere's and a distorted sphere's shadow; a forward
+gradient render costs about 1.5 times the primary warp's alone). Not differentiated: shadow
+edges seen by later bounces, the BSDF-sampled side of the first bounce's direct light (its
+MIS share; small for small emitters), silhouettes seen by bounce rays.
 
 .. code-block:: xml
 
@@ -64,6 +72,7 @@ class SDFPath(RBIntegrator):
     # The module docstring is the plugin's reference; help() on the class shows it too.
     __doc__ = __doc__
     PLUGIN = PLUGIN
+    EMITTER_WARP = True   # mitsdf.warp adds the shadow edges of the first bounce's emitter sample
 
     def __init__(self, props):
         _check_props(props)
@@ -147,7 +156,9 @@ class SDFPath(RBIntegrator):
         bsdf_pdf_prev = mi.Float(1.0)
         bsdf_delta_prev = mi.Bool(True)
 
-        while dr.hint(active, max_iterations=self.max_depth,
+        # ``primary`` stays out of the loop state: state variables are copied as the loop
+        # starts, with gradients suspended in the differential phases, which detached it.
+        while dr.hint(active, max_iterations=self.max_depth, exclude=[primary],
                       label="sdf_path (%s)" % mode.name):
             active_next = mi.Bool(active)
             # Attached in the differential phases: interior derivatives of SDF hits (the

@@ -7,7 +7,7 @@
 ============= ====== =============================================
 
 Plus the common SDF parameters (see ``sdf_shape``). Distance: exact. Undistorted, the plane is
-intersected in closed form and never marched; distorted, rays are clipped to the slab the
+intersected in closed form (the tracer setting ``closed_form``, on by default); distorted, rays are clipped to the slab the
 distortion can reach. Its carrier marks a single point of the plane in ``scene.bbox()``.
 
 uv: coordinates in the plane, not wrapped (a bitmap with wrap mode ``repeat`` tiles it once
@@ -31,7 +31,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import parameterisations, primitives
+from mitsdf import intersections, parameterisations, primitives
 from mitsdf.plugins.sdf_shape import Param, SDFShape
 from mitsdf.props import fail
 
@@ -69,10 +69,7 @@ class SDFPlane(SDFShape):
         norm = math.sqrt(sum(v * v for v in n))
         return "slab", [v / norm for v in n], values["offset"] / norm
 
-    @staticmethod
-    def exact_intersection(o, d, params):
-        n = params["normal"]
-        return (params["offset"] - dr.dot(n, o)) / dr.dot(n, d)
+    exact_intersection = staticmethod(intersections.plane)  # undistorted: closed form
 
 
 mi.register_shape("sdf_plane", SDFPlane)

@@ -98,7 +98,9 @@ class SDFShape(mi.Mesh):
         primitive's frame, as Python floats."""
         raise NotImplementedError
 
-    exact_intersection = None   # optional exact(o, d, params) -> t for the undistorted shape
+    # Optional exact(o, d, params) -> (t_in, t_out) of the undistorted primitive (see
+    # mitsdf.intersections), used where the tracer setting closed_form is on.
+    exact_intersection = None
 
     def lipschitz_bound(self, distortion, values):
         """The Lipschitz bound of the distance after the distortion (the step divides by it);

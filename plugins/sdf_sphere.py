@@ -5,7 +5,9 @@
 ============ ===== ======================
 
 Plus the parameters every SDF shape takes (``center``, ``to_world``, ``bsdf``, the
-distortion and the remap; see ``sdf_shape``). Distance: exact.
+distortion and the remap; see ``sdf_shape``). Distance: exact. Undistorted (no
+distortion, no remap), it is intersected in closed form (``mitsdf.intersections``) unless
+the tracer setting ``closed_form`` is false.
 
 uv: Mitsuba's ``sphere`` parameterisation, so that a texture maps onto ``sdf_sphere`` as onto a
 ``sphere`` of the same ``to_world``, ``center`` and ``radius``. With q = (inverse of
@@ -27,7 +29,7 @@ undistorted sphere's angles at the hit point).
 
 import mitsuba as mi
 
-from mitsdf import parameterisations, primitives
+from mitsdf import intersections, parameterisations, primitives
 from mitsdf.plugins.sdf_shape import Param, SDFShape
 
 
@@ -40,6 +42,8 @@ class SDFSphere(SDFShape):
     @staticmethod
     def distance(q, params):
         return primitives.sphere(q, params["radius"])
+
+    exact_intersection = staticmethod(intersections.sphere)  # undistorted: closed form
 
     @staticmethod
     def uv(q, params):

@@ -30,7 +30,8 @@ def test01_bench_tiny_writes_the_report(tmp_path, monkeypatch):
     assert set(results["workloads"]) == {"sphere:sdf", "full scene", "grazing plane (distorted)"}
     for rows in results["workloads"].values():
         assert rows[0]["label"] == "default" and all(row["finite"] for row in rows)
-    assert set(results["peers"]) == {"analytic", "sdf", "grid64", "grid128", "numpy"}
+    assert set(results["peers"]) == {"analytic", "sdf", "sdf_traced", "grid64", "grid128",
+                                     "numpy"}
     # A tiny run has no 64 or 256 shapes: those targets are left out, the others all there.
     assert list(results["targets"]) == [name for name, _, _ in TARGETS
                                         if not name.startswith(("N=64", "N=256"))]

@@ -1,4 +1,6 @@
-"""sdf_box, sdf_ellipsoid, sdf_torus and sdf_plane against float64 closed-form intersections."""
+"""sdf_box, sdf_ellipsoid, sdf_torus and sdf_plane against float64 closed-form intersections:
+sphere-traced (``closed_form`` off) and, for the box, the ellipsoid and the plane, in
+mitsdf's own closed form (the default for an undistorted shape)."""
 
 import numpy as np
 import pytest
@@ -16,11 +18,14 @@ def load(shape):
     return mi.load_dict({"type": "scene", "s": shape})
 
 
-def check(scene, intersect, gradient, sdf, o, d, size):
+MODES = pytest.mark.parametrize("closed_form", [False, True], ids=["traced", "closed_form"])
+
+
+def check(scene, intersect, gradient, sdf, o, d, size, closed_form=False):
     t_ref = intersect(o, d)
     ok = clear_rays(sdf, o, d, t_ref, t_end=np.linalg.norm(o, axis=1).max() + 3 * size,
                     h=2e-3 * size)
-    t, n = mitsdf_hits(scene, o, d)
+    t, n = mitsdf_hits(scene, o, d, closed_form=closed_form)
     hit_ref = np.isfinite(t_ref)
     assert ok.mean() > 0.8 and 0.1 < hit_ref[ok].mean() < 0.95   # not a vacuous ray set
     disagree = ok & (np.isfinite(t) != hit_ref)
@@ -33,8 +38,9 @@ def check(scene, intersect, gradient, sdf, o, d, size):
     assert angle(n[steep], n_ref[steep]).max() <= 1e-3
 
 
+@MODES
 @pytest.mark.parametrize("half", [(1, 1, 1), (2, 0.5, 0.1)])
-def test01_box(rng, half):
+def test01_box(rng, half, closed_form):
     c, b = np.array([0.5, -1.0, 2.0]), np.array(half, float)
     o, d = rays_at(rng, N_RAYS, c, 1.5 * b.max(), 4 * b.max())
     scene = load({"type": "sdf_box", "center": c.tolist(), "half_extents": b.tolist()})
@@ -46,18 +52,20 @@ def test01_box(rng, half):
         g[np.arange(len(p)), k] = np.sign(q[np.arange(len(p)), k])
         return g + (~m)[:, None]
     check(scene, lambda o, d: ref.box_t(o, d, c, b), grad,
-          lambda p: ref.sdf_box64(p - c, b), o, d, b.max())
+          lambda p: ref.sdf_box64(p - c, b), o, d, b.max(), closed_form)
 
 
+@MODES
 @pytest.mark.parametrize("radii", [(1, 1, 1), (1.5, 0.5, 0.8), (2, 0.4, 0.4)])
-def test02_ellipsoid(rng, radii):
+def test02_ellipsoid(rng, radii, closed_form):
     c, r = np.array([-1.0, 0.5, 0.0]), np.array(radii, float)
     o, d = rays_at(rng, N_RAYS, c, 1.3 * r.max(), 4 * r.max())
     scene = load({"type": "sdf_ellipsoid", "center": c.tolist(), "radii": r.tolist()})
     grad = lambda p, m: (p - c) / r ** 2 + (~m)[:, None]  # noqa: E731
     # |(|q / r| - 1) min(r)| never exceeds the distance: ambiguous rays are all excluded.
     lower = lambda p: (np.linalg.norm((p - c) / r, axis=1) - 1) * r.min()  # noqa: E731
-    check(scene, lambda o, d: ref.ellipsoid_t(o, d, c, r), grad, lower, o, d, r.max())
+    check(scene, lambda o, d: ref.ellipsoid_t(o, d, c, r), grad, lower, o, d, r.max(),
+          closed_form)
 
 
 @pytest.mark.parametrize("R,r", [(1.0, 0.25), (1.0, 0.6), (0.5, 0.05)])
@@ -75,8 +83,9 @@ def test03_torus(rng, R, r):
           lambda p: ref.sdf_torus64(p - c, R, r), o, d, R + r)
 
 
+@MODES
 @pytest.mark.parametrize("degrees", [2, 5, 20, 60, 89])
-def test04_plane_grazing(rng, degrees):
+def test04_plane_grazing(rng, degrees, closed_form):
     """Rays leaving a camera at height 1 at the given elevation below the horizon."""
     n_axis, offset = np.array([0.0, 1.0, 0.0]), -0.5
     k = 4000
@@ -86,16 +95,17 @@ def test04_plane_grazing(rng, degrees):
     o = np.tile([0.0, 0.5, 0.0], (k, 1)) + rng.normal(size=(k, 3)) * [1, 0, 1]
     scene = load({"type": "sdf_plane", "normal": [0, 2, 0], "offset": 2 * offset})
     t_ref = ref.plane_t(o, d, n_axis, offset)
-    t, n = mitsdf_hits(scene, o, d)
+    t, n = mitsdf_hits(scene, o, d, closed_form=closed_form)
     assert np.isfinite(t).all()
     assert (np.abs(t - t_ref) / t_ref).max() <= 5e-4
     assert angle(n, np.tile(n_axis, (k, 1))).max() <= 1e-3
 
 
-def test05_plane_from_below_and_parallel():
+@MODES
+def test05_plane_from_below_and_parallel(closed_form):
     scene = load({"type": "sdf_plane"})
     o = np.array([[0, -1.0, 0], [0, 1.0, 0], [0, 1.0, 0]])
     d = np.array([[0, 1.0, 0], [1.0, 0, 0], [0, 1.0, 0]])
-    t, n = mitsdf_hits(scene, o, d)
+    t, n = mitsdf_hits(scene, o, d, closed_form=closed_form)
     assert t[0] == pytest.approx(1.0) and n[0] == pytest.approx([0, 1, 0])  # exit, out-facing
     assert np.isinf(t[1:]).all()

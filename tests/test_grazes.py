@@ -161,7 +161,9 @@ def test01_convex_skim_then_cross(rng, kind):
     o, tm, ok = skim(lambda p: F_front(p, cf), o, d, 2.0, 10.0, 2e-3)
     t_ref = np.minimum(t_front(o, d, cf), t_back(o, d, cb))
     which = ok & np.isfinite(t_back(o, d, cb)) & ~np.isfinite(t_front(o, d, cf)) & (t_ref > tm)
-    t, nn, _ = trace([front(cf.tolist()), back(cb.tolist())], o, d)
+    # Sphere-traced (closed_form off): the march is what skims; the closed forms are
+    # checked against the same references in test_closed_forms and test_sphere_vs_analytic.
+    t, nn, _ = trace([front(cf.tolist()), back(cb.tolist())], o, d, closed_form=False)
     assert np.all(F(o + tm[:, None] * d)[which] > 0)
     check_hits(o, d, t, nn, t_ref, which)
 

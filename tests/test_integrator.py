@@ -92,15 +92,20 @@ def test04_fog_matches_the_formula():
     assert np.allclose(a[~hit][:, :3], [0.2, 0.4, 0.6], atol=1e-6)   # misses: all fog
 
 
-def test05_aovs_depth_normal_steps():
-    integ = {"type": "sdf_phong", "aovs": "depth,normal,steps"}
+@pytest.mark.parametrize("closed_form", [False, True])
+def test05_aovs_depth_normal_steps(closed_form):
+    integ = {"type": "sdf_phong", "aovs": "depth,normal,steps", "closed_form": closed_form}
     img = render(scene_dict({"s": {"type": "sdf_sphere"}}, integ, res=(32, 32)))
     assert img.shape[2] == 3 + 5
     depth, normal, steps = img[:, :, 3], img[:, :, 4:7], img[:, :, 7]
     hit = depth > 0
     assert hit.any() and (~hit).any()
     assert np.allclose(np.linalg.norm(normal[hit], axis=1), 1, atol=1e-5)
-    assert steps[hit].min() >= 1 and np.isfinite(img).all()
+    assert np.isfinite(img).all()
+    if closed_form:   # the undistorted sphere is not marched
+        assert (steps == 0).all()
+    else:
+        assert steps[hit].min() >= 1
 
 
 def test06_missed_rays_see_the_environment():

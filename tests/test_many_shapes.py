@@ -85,7 +85,8 @@ def test01_broad_phase_finds_what_every_shape_finds(rng, per_shape):
     assert each["blocked"].any() and (each["shadow"] < 1).any() and (each["shadow"] > 0).any()
 
 
-def test02_grid_of_spheres_and_boxes_matches_closed_forms(rng, per_shape):
+@pytest.mark.parametrize("closed_form", [False, True], ids=["traced", "closed_form"])
+def test02_grid_of_spheres_and_boxes_matches_closed_forms(rng, per_shape, closed_form):
     per_shape(True)
     centres = np.array([[x, 0.0, z] for x in np.linspace(-4, 4, 6) for z in np.linspace(-4, 4, 6)])
     d = {"type": "scene"}
@@ -104,7 +105,7 @@ def test02_grid_of_spheres_and_boxes_matches_closed_forms(rng, per_shape):
             clear &= sphere_clear(o, dirs, c, 0.6)
         else:
             t_ref = np.minimum(t_ref, box_t(o, dirs, c, np.full(3, 0.5)))
-    si = mitsdf.ray_intersect(scene, to_ray(o, dirs))
+    si = mitsdf.ray_intersect(scene, to_ray(o, dirs), closed_form=closed_form)
     t = np.array(dr.select(si.is_valid(), si.t, dr.inf))
     # Rays that pass every sphere clearly (in float64); a box edge may still be grazed, so a
     # few in a thousand may disagree.

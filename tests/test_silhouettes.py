@@ -122,3 +122,45 @@ def test03_primal_unchanged_and_box_filter_refused(integrator):
                        "filter"):
         dr.forward(params["s.radius"])
     del image   # kept alive until the forward pass has reached the render
+
+
+
+def lit_scene(warp, integrator):
+    """A sun-lit sphere (its shading varies over it) on a dim background: here the warped
+    primary ray's own motion over the surface is a large part of the derivative (it nearly
+    cancels the interior term), which the flat scene above does not test."""
+    integ = dict(INTEGRATORS[integrator], warp=warp)
+    if integrator == "sdf_phong":
+        integ["ambient"] = [0.0, 0.0, 0.0]
+    sc = {"type": "scene", "integrator": integ,
+          "s": {"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
+                "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.5}}},
+          "env": {"type": "constant", "radiance": {"type": "rgb", "value": 0.2}},
+          "sun": {"type": "directional", "direction": [-0.4, -0.5, -1.0], "irradiance": 3.0},
+          "sensor": {"type": "perspective", "fov": 35,
+                     "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
+                     "film": {"type": "hdrfilm", "width": RES, "height": RES,
+                              "pixel_format": "rgb", "rfilter": {"type": "gaussian"}},
+                     "sampler": {"type": "independent", "sample_count": SPP}}}
+    return mi.load_dict(sc)
+
+
+@pytest.mark.parametrize("integrator", sorted(INTEGRATORS))
+def test04_warp_on_a_lit_sphere(integrator):
+    """Forward and reverse mode within 10% of FD (and of each other within 1e-3) where the
+    shading varies; the interior term alone is far off."""
+    fd = finite_difference(lit_scene(False, integrator), "s.radius")
+    fwd = forward(lit_scene(True, integrator), "s.radius")
+    plain = forward(lit_scene(False, integrator), "s.radius")
+    sc = lit_scene(True, integrator)
+    params = mi.traverse(sc)
+    dr.enable_grad(params["s.radius"])
+    params.update()
+    image = mi.render(sc, params, seed=SEED)
+    dr.backward(dr.sum(image * mi.TensorXf(WEIGHTS.astype(np.float32)), axis=None))
+    rev = float(dr.grad(params["s.radius"])[0])
+    print(f"lit {integrator}: FD {fd:.2f}, warp forward {fwd:.2f} reverse {rev:.2f}, "
+          f"no warp {plain:.2f}")
+    assert abs(fwd - fd) <= 0.1 * abs(fd), (fwd, fd)
+    assert abs(rev - fwd) <= 1e-3 * abs(fwd), (rev, fwd)
+    assert abs(plain - fd) > 0.2 * abs(fd), (plain, fd)

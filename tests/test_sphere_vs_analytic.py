@@ -1,4 +1,5 @@
-"""sdf_sphere against Mitsuba's analytic sphere, over radii from 0.05 to 20."""
+"""sdf_sphere against Mitsuba's analytic sphere, over radii from 0.05 to 20: sphere-traced
+(``closed_form`` off) and in closed form (the default for an undistorted sphere)."""
 
 import numpy as np
 import pytest
@@ -24,13 +25,15 @@ def closest_approach(o, d, c, r):
     return np.abs(perp - r), np.maximum(t, 1e-12)
 
 
+@pytest.mark.parametrize("closed_form", [False, True], ids=["traced", "closed_form"])
 @pytest.mark.parametrize("radius", [0.05, 0.3, 1.0, 4.0, 20.0])
 @pytest.mark.parametrize("center", [(0, 0, 0), (2.5, -1, 7), (-30, 12, 5)])
-def test01_sphere_matches_analytic(rng, radius, center):
+def test01_sphere_matches_analytic(rng, radius, center, closed_form):
     c = np.array(center, float)
     o, d = rays_at(rng, N_RAYS, c, 1.4 * radius, rng.uniform(1.5, 10) * radius)
     t_ref, n_ref = mitsuba_hits(scene_with("sphere", list(center), radius), o, d)
-    t, n = mitsdf_hits(scene_with("sdf_sphere", list(center), radius), o, d)
+    t, n = mitsdf_hits(scene_with("sdf_sphere", list(center), radius), o, d,
+                       closed_form=closed_form)
 
     gap, t_close = closest_approach(o, d, c, radius)
     clear = gap > 1e-3 * t_close
