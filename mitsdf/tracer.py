@@ -104,6 +104,12 @@ class TracerSettings:
     fd_step: float = 1e-4           # finite-difference step (local units) for normals="fd"
     closed_form: bool = True        # undistorted sphere, box, ellipsoid, plane: intersected
                                     # in closed form (mitsdf.intersections); False: traced
+    # The warp fields of silhouette and shadow-edge derivatives (mitsdf.warp; integrators'
+    # ``warp`` property): quadrature points per ray and shape, and the weights' regularisers
+    # (world units) of the primary rays' field and of the emitter sample's.
+    warp_points: int = 96
+    warp_epsilon: float = 1e-2
+    warp_shadow_epsilon: float = 3e-3
 
     def __post_init__(self):
         def bad(name, why):
@@ -124,6 +130,11 @@ class TracerSettings:
             bad("normals", f"must be 'ad' or 'fd' (got {self.normals!r})")
         if not self.fd_step > 0:
             bad("fd_step", f"must be > 0 (got {self.fd_step!r})")
+        if not isinstance(self.warp_points, int) or self.warp_points < 1:
+            bad("warp_points", f"must be an integer >= 1 (got {self.warp_points!r})")
+        for name in ("warp_epsilon", "warp_shadow_epsilon"):
+            if not getattr(self, name) > 0:
+                bad(name, f"must be > 0 (got {getattr(self, name)!r})")
         for name in ("relaxation_fallback", "closed_form"):
             if not isinstance(getattr(self, name), bool):
                 bad(name, f"must be a boolean (got {getattr(self, name)!r})")

@@ -14,16 +14,17 @@ those of the plain render. The derivative of each sample then has three parts:
 - the Jacobian 1 + div V - detach(div V) (a weight on the sample);
 - the filter weight h(x_p - u) at the attached splat position.
 
-The field. At points x_k along the detached primary ray (``POINTS`` stratified points through
-each shape's bounding box, grown by ``GROW``), the level set of shape i moves with velocity
-v_k = -(d f / d theta) grad f / |grad f|^2 (f evaluated with the attached record at the detached
-point, grad f detached). Each point is weighted by w_k = s(x_k) / (EPS + |f| + DELTA
+The field. At points x_k along the detached primary ray (P stratified points, the tracer
+setting ``warp_points``, through each shape's bounding box, grown by ``GROW``), the level set
+of shape i moves with velocity v_k = -(d f / d theta) grad f / |grad f|^2 (f evaluated with
+the attached record at the detached point, grad f detached). Each point is weighted by
+w_k = s(x_k) / (E + |f| + DELTA
 (grad f . d)^2 / |grad f|^2)^3, large where the ray grazes the surface (s a taper that vanishes
 on the grown box, so that V stays continuous where a ray leaves it), and its motion is mapped
 to the film through the camera Jacobian (finite differences of the sensor's rays: perspective
 and orthographic alike). V = sum w_k du_k / (W0 + sum w_k). At a silhouette the weights
-concentrate at the grazing point, where v is the silhouette's motion (a bias of order EPS / R
-relative, R the curvature radius). div V is taken by central differences of V in film space.
+concentrate at the grazing point, where v is the silhouette's motion (a bias of order E / R
+relative, R the curvature radius; E the tracer setting ``warp_epsilon``). div V is taken by central differences of V in film space.
 
 Shadow edges (``emitter_term``, integrators with ``EMITTER_WARP``). The emitter sample of the
 first bounce's next-event estimation (the surface the primary ray meets, SDF or native) has
@@ -36,8 +37,8 @@ point). The term N = mis * bsdf(d') * weight * (1 + div V - detach(div V)), ever
 V and div V detached and the visibility that of d, enters the splat as N - detach(N) (primal
 0): ``sample``'s replay gives the rest of that sample's derivative. This field must vanish at
 the emitter's own outline (seen from the shading point a discontinuity that does not move):
-its background weight is that of a point ``K_EM * EPS_EM`` from the surface, so that it is
-concentrated at the shadow edges (measured with ``EPS_EM`` 1e-2 and ``K_EM`` 4, i.e. spread
+its background weight is that of a point ``K_EM`` times its regulariser (``warp_shadow_epsilon``) from the surface, so that it is
+concentrated at the shadow edges (measured with a regulariser of 1e-2 and ``K_EM`` 4, i.e. spread
 over the small light: -5% to -10%; with K_EM 2, -12% from the normalisation). Measured
 (tests/test_shadow_edges.py, a sphere's shadow on a native floor from a sphere light of
 radius 0.15, 16 spp): radius -2247 (FD -2264), centre -1329 (-1358), a distorted sphere's
@@ -46,7 +47,7 @@ of the first bounce's direct light (its MIS share), delta emitters (point, spot,
 their shadow edges need a warp in the shading point, not in the sample), a textured
 emitter's radiance along d' (evaluated at d). Cost (that scene, 48x48 at 16 spp, 2 cores,
 warm): forward gradient render 42 -> 63 ms, reverse 32 -> 39 ms (one shadow ray and one
-attached intersection more per sample, five fields on ``POINTS`` points).
+attached intersection more per sample, five fields on P points).
 
 Limits: the level-set motion is the silhouette's motion only where the surface is smooth: at
 sharp edges (sdf_box) the warp is biased (measured: -15% on a box's half extent); box-bounded
@@ -57,7 +58,7 @@ filter other than ``box``. Forward and reverse mode. Cost (sdf_sphere, 2 cores, 
 at 16 spp, a forward gradient render 13 ms -> 27 ms, a reverse one 14 ms -> 20 ms; 128x128 at
 16 spp, forward 13 -> 30 ms (peak memory 130 -> 240 MB), reverse 16 -> 25 ms (160 -> 740 MB).
 The points of all rays are one wide array, summed per ray by a scatter-add: the kernel holds
-one distance and gradient evaluation per shape, not ``POINTS``.
+one distance and gradient evaluation per shape, not P.
 """
 
 import drjit as dr
@@ -68,9 +69,10 @@ from mitsdf import bounds, query
 from mitsdf.shape_record import attached
 from mitsdf.shape_trace import local_gradient
 
-POINTS = 96        # quadrature points along a primary ray, per shape
+# The quadrature points per ray and shape and the regularisers EPS and EPS_EM are tracer
+# settings (``warp_points``, ``warp_epsilon``, ``warp_shadow_epsilon``; defaults 96, 1e-2,
+# 3e-3); the constants below are the rest of the fields' design.
 GROW = 1.5         # the box the points lie in: the bound's half extents times GROW
-EPS = 1e-2         # weight regulariser (world units)
 DELTA = 1.0        # weight of the grazing term (grad f . d)^2 / |grad f|^2
 W0 = 1.0           # background weight: V tends to 0 far from every surface
 H_JAC = 1e-2       # film-space step (pixels) of the camera Jacobian
@@ -79,9 +81,7 @@ H_DIV = 5e-2       # film-space step (pixels) of the divergence
 # from the shading point (a discontinuity that does not move): its background weight is that
 # of a point K_EM * EPS_EM from the surface, so that V is a shadow edge's motion within a few
 # EPS_EM of its grazing point (a bias of 1 / K_EM^3 at most) and tends to 0 beyond.
-EPS_EM = 3e-3      # weight regulariser (world units)
 K_EM = 4.0
-W0_EM = 1.0 / (K_EM * EPS_EM) ** 3
 H_EM = 3e-4        # step (radians, in the sphere of directions) of its divergence
 
 
@@ -115,18 +115,18 @@ def _perp(v, d):
     return v - dr.dot(v, d) * d
 
 
-def _field(pairs, ray, jo, jd, moving=None, eps=EPS, w0=W0):
+def _field(pairs, ray, jo, jd, points, eps, moving=None, w0=W0):
     """V at the rays ``ray`` (detached; points o + t d, 0 <= t <= maxt, d not necessarily
-    normalised), with Jacobian columns jo, jd (d origin / du, d d / du): the ``POINTS`` points
+    normalised), with Jacobian columns jo, jd (d origin / du, d d / du): the ``points`` points
     of each ray in one wide array (ray-major), summed per ray. ``moving``: (o, d) attached
     (primal those of ``ray``) where the ray itself moves with the parameters at fixed u (a
     shadow ray from an attached point to an attached emitter sample): the velocity is then the
     level set's relative to the ray's point. ``eps``, ``w0``: the weights' regulariser and
     background weight."""
     m = dr.width(ray.o)
-    j = dr.arange(mi.UInt32, m * POINTS)
-    r = j // POINTS
-    frac = (mi.Float(j % POINTS) + 0.5) / POINTS
+    j = dr.arange(mi.UInt32, m * points)
+    r = j // points
+    frac = (mi.Float(j % points) + 0.5) / points
     o, dw = _gather(ray.o, r), _gather(ray.d, r)
     if moving is not None:
         o_att, dw_att = _gather(moving[0], r), _gather(moving[1], r)
@@ -190,7 +190,7 @@ def _sum_per_ray(value, r, m):
     return out
 
 
-def reparameterise(scene, sensor, pos, time):
+def reparameterise(scene, sensor, pos, time, settings):
     """Attached film positions u = pos + V - detach(V) and the Jacobian weight
     1 + div V - detach(div V) (primal values pos and 1), or (pos, 1) where no SDF parameter
     has gradients enabled. Call with gradients resumed."""
@@ -222,7 +222,7 @@ def reparameterise(scene, sensor, pos, time):
     jo5 = tuple(_gather(j, idx) for j in jo)
     jd5 = tuple(_gather(j, idx) for j in jd)
     ray5 = mi.Ray3f(dr.detach(ray5.o), dr.detach(ray5.d))
-    V5 = _field(pairs, ray5, jo5, jd5)
+    V5 = _field(pairs, ray5, jo5, jd5, settings.warp_points, settings.warp_epsilon)
 
     def part(i):
         return _gather(V5, dr.arange(mi.UInt32, n) + i * n)
@@ -288,8 +288,9 @@ def emitter_term(integ, scene, sampler, ray, ray_att):
         pivot = dr.fma(d5, dist5, o5)
         d_att = dr.select(inf5, d5, dr.normalize(dr.select(inf5, d5, pivot) - o_att))
         zero = mi.Vector3f(0.0)
-        V5 = _field(pairs, ray5, (zero, zero), (e1_5, e2_5), (o_att, d_att), EPS_EM,
-                    W0_EM)
+        eps = integ.settings.warp_shadow_epsilon
+        V5 = _field(pairs, ray5, (zero, zero), (e1_5, e2_5), integ.settings.warp_points, eps,
+                    (o_att, d_att), 1.0 / (K_EM * eps) ** 3)
 
         def part(i):
             return _gather(V5, dr.arange(mi.UInt32, n) + i * n)
@@ -320,7 +321,7 @@ def _primal_pass(integ, scene, sensor, seed, spp):
             mode=dr.ADMode.Primal, scene=scene, sampler=sampler.clone(), ray=ray,
             depth=mi.UInt32(0), δL=None, state_in=None, active=mi.Bool(True))
         with dr.resume_grad():
-            u, det = reparameterise(scene, sensor, pos, ray.time)
+            u, det = reparameterise(scene, sensor, pos, ray.time, integ.settings)
             ray_att = _rays(sensor, u, ray.time)
             ray_att = mi.Ray3f(dr.replace_grad(ray.o, ray_att.o),
                                dr.replace_grad(ray.d, ray_att.d), ray.maxt, ray.time,

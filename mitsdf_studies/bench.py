@@ -25,7 +25,7 @@ import numpy as np
 
 import mitsdf
 from mitsdf.tracer import PRESETS, TracerSettings
-from mitsdf_studies import many
+from mitsdf_studies import many, warp_trade
 from mitsdf_studies.bench_report import write_report
 from mitsdf_studies.rays import hits_and_steps
 from mitsdf_studies.reference import plane_t, sphere_clear, sphere_t
@@ -309,6 +309,8 @@ def run(out, tiny=False):
     results["peers"] = peers(res, runs)
     results["path"] = path_peer(64 if tiny else 256, 4 if tiny else 16, runs)
     results["gradient"] = gradient_cost(64 if tiny else 512, runs)
+    results["warp"] = warp_trade.run(16 if tiny else 48, runs=runs, tiny=tiny,
+                                     progress=progress)
     results["many"] = many.run((1, 16) if tiny else many.COUNTS, runs=runs,
                                res=64 if tiny else 256, progress=progress)
     progress("peers")

@@ -159,6 +159,19 @@ def write_report(r, out):
               f"{g['gradient_ms']:.1f} ms (x{g['gradient_ms'] / g['primal_ms']:.2f}). Peak memory "
               f"of the process: {g['peak_mb_after_primal']:.0f} MB after the primal renders, "
               f"{g['peak_mb_after_gradient']:.0f} MB after the gradient renders."]
+    wt = r["warp"]
+    lines += ["", f"## Warp: silhouette-derivative error against time ({wt['res']}^2, "
+              f"{wt['spp']} spp, flat-shaded sphere, d/d radius)", "",
+              f"Reference: finite differences at {wt['fd_spp']} spp, h {wt['fd_h']:g}: "
+              f"{wt['fd']:.1f}. Settings `warp_points` and `warp_epsilon` of the integrators "
+              "(`mitsdf_studies/warp_trade.py`).", "",
+              "| warp | points | epsilon | derivative | error vs FD | forward ms | reverse ms |",
+              "|---|---|---|---|---|---|---|"]
+    for row in wt["rows"]:
+        lines.append(f"| {'on' if row['warp'] else 'off'} | {row['points'] or '-'} | "
+                     f"{row['epsilon'] if row['epsilon'] is not None else '-'} | "
+                     f"{row['derivative']:.1f} | {100 * row['rel_error']:.1f}% | "
+                     f"{row['forward_ms']:.1f} | {row['reverse_ms']:.1f} |")
     mr = r["many"]
     lines += ["", f"## Many shapes ({mr['meta']['res']}^2, 1 spp, {mr['meta']['integrator']}; a "
               "grid of spheres on a floor, every fourth SDF sphere distorted)", "",

@@ -28,6 +28,9 @@ BAD = [
     ({"type": "sdf_phong", "max_steps": 2.5}, "sdf_phong", "max_steps"),
     ({"type": "sdf_phong", "max_depth": 3}, "sdf_phong", "max_depth"),
     ({"type": "sdf_phong", "warp": 1.0}, "sdf_phong", "warp"),
+    ({"type": "sdf_path", "warp_points": 0}, "sdf_path", "warp_points"),
+    ({"type": "sdf_phong", "warp_epsilon": -1e-2}, "sdf_phong", "warp_epsilon"),
+    ({"type": "sdf_path", "closed_form": 1}, "sdf_path", "closed_form"),
 ]
 
 

@@ -3,6 +3,7 @@
 import glob
 import os
 
+import drjit as dr
 import numpy as np
 import pytest
 
@@ -52,3 +53,31 @@ def test03_renders_are_bit_identical():
     a = np.array(mi.render(mi.load_file(path, width="64", height="36"), spp=2, seed=3))
     b = np.array(mi.render(mi.load_file(path, width="64", height="36"), spp=2, seed=3))
     assert np.array_equal(a, b)
+
+
+def _sdf_gradient_keys(scene, params):
+    """The differentiable parameters of the scene's SDF shapes, as ``mi.traverse`` names them."""
+    ids = {s.id() for s in mitsdf.sdf_shapes(scene)}
+    return [k for k in params.keys()
+            if k.split(".")[0] in ids
+            and not (params.flags(k) & int(mi.ParamFlags.NonDifferentiable))]
+
+
+@pytest.mark.parametrize("path", SCENES, ids=[os.path.basename(p) for p in SCENES])
+def test04_gradients_are_finite_on_every_gallery_scene(path):
+    """Reverse mode through the scene's own integrator with every differentiable SDF
+    parameter enabled: every gradient finite, and some nonzero."""
+    scene = mi.load_file(path, width="24", height="14", spp="1")
+    params = mi.traverse(scene)
+    keys = _sdf_gradient_keys(scene, params)
+    assert keys
+    for k in keys:
+        dr.enable_grad(params[k])
+    params.update()
+    img = mi.render(scene, params, spp=1, seed=1)
+    dr.backward(dr.sum(img, axis=None))
+    grads = [np.array(dr.grad(params[k]).matrix if isinstance(params[k], mi.Transform4f)
+                      else dr.grad(params[k])).ravel() for k in keys]
+    flat = np.concatenate(grads)
+    assert np.isfinite(flat).all(), [k for k, g in zip(keys, grads) if not np.isfinite(g).all()]
+    assert np.abs(flat).max() > 0

@@ -29,7 +29,8 @@ INTEGRATORS = {"sdf_path": {"type": "sdf_path", "max_depth": 2},
                              "shadows": "none"}}
 
 
-def scene(warp, sensor="perspective", rfilter="gaussian", integrator="sdf_path"):
+def scene(warp, sensor="perspective", rfilter="gaussian", integrator="sdf_path",
+          distort=False):
     sens = {"type": sensor, "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
             "film": {"type": "hdrfilm", "width": RES, "height": RES, "pixel_format": "rgb",
                      "rfilter": {"type": rfilter}},
@@ -40,8 +41,9 @@ def scene(warp, sensor="perspective", rfilter="gaussian", integrator="sdf_path")
         sens["to_world"] = sens["to_world"] @ T().scale([1.3, 1.3, 1])
     return mi.load_dict({
         "type": "scene", "integrator": dict(INTEGRATORS[integrator], warp=warp),
-        "s": {"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
-              "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.3}}},
+        "s": dict({"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
+                   "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.3}}},
+                  **({"distort_alpha": 4.0, "distort_beta": 0.08} if distort else {})),
         "env": {"type": "constant", "radiance": {"type": "rgb", "value": 1.0}},
         "sensor": sens})
 
@@ -54,15 +56,17 @@ def _set(params, key, base, x):
     params.update()
 
 
-def finite_difference(sc, key):
+def finite_difference(sc, key, h=FD_H, seed=SEED):
     params = mi.traverse(sc)
     base = type(params[key])(params[key])
 
     def value(x):
         _set(params, key, base, mi.Float(x))
-        return np.sum(np.array(mi.render(sc, seed=SEED, spp=FD_SPP), np.float64) * WEIGHTS)
+        return np.sum(np.array(mi.render(sc, seed=seed, spp=FD_SPP), np.float64) * WEIGHTS)
 
-    return (value(FD_H) - value(-FD_H)) / (2 * FD_H)
+    out = (value(h) - value(-h)) / (2 * h)
+    _set(params, key, base, mi.Float(0.0))
+    return out
 
 
 def forward(sc, key):
@@ -77,15 +81,21 @@ def forward(sc, key):
 
 
 CASES = [("sdf_path", "perspective", "s.radius"), ("sdf_path", "perspective", "s.center"),
-         ("sdf_path", "orthographic", "s.radius"), ("sdf_phong", "perspective", "s.radius"),
-         ("sdf_phong", "perspective", "s.center")]
+         ("sdf_path", "orthographic", "s.radius"), ("sdf_path", "perspective", "s.distort_beta"),
+         ("sdf_phong", "perspective", "s.radius"), ("sdf_phong", "perspective", "s.center"),
+         ("sdf_phong", "perspective", "s.distort_beta")]
 
 
 @pytest.mark.parametrize("integrator, sensor, key", CASES, ids=["-".join(c) for c in CASES])
 def test01_warp_matches_finite_differences(integrator, sensor, key):
-    fd = finite_difference(scene(False, sensor, integrator=integrator), key)
-    ours = forward(scene(True, sensor, integrator=integrator), key)
-    plain = forward(scene(False, sensor, integrator=integrator), key)
+    """On a distorted sphere (alpha 4, beta 0.08) for ``distort_beta``."""
+    kw = dict(integrator=integrator, distort=key == "s.distort_beta")
+    fd = finite_difference(scene(False, sensor, **kw), key)
+    # The reference's own noise and step error: another seed and half the step.
+    fd2 = finite_difference(scene(False, sensor, **kw), key, h=FD_H / 2, seed=SEED + 1)
+    assert abs(fd2 - fd) <= 0.03 * abs(fd), (fd, fd2)
+    ours = forward(scene(True, sensor, **kw), key)
+    plain = forward(scene(False, sensor, **kw), key)
     print(f"{integrator} {sensor} {key}: FD {fd:.2f}, warp {ours:.2f}, no warp {plain:.2f}")
     assert abs(fd) > 100.0
     assert abs(ours - fd) <= 0.1 * abs(fd), (ours, fd)

@@ -1,0 +1,113 @@
+"""The warp's trade: silhouette-derivative error against time, over the tracer settings
+``warp_points`` and ``warp_epsilon`` (``mitsdf.warp``), as ``mitsdf bench`` reports it.
+
+Workload: a flat-shaded ``sdf_sphere`` (``sdf_phong``, ambient light only) on a black
+background, gaussian film filter, 16 spp, so that the derivative of sum(image * W) with
+respect to the radius (W a fixed smooth weight) lies at the silhouette. Reference: central
+finite differences of 256-spp renders, same seed. Error: |warp - FD| / |FD|, one seed; time:
+median of a forward and of a reverse gradient render.
+"""
+
+import time
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+SPP, FD_SPP, FD_H, SEED = 16, 256, 3e-2, 7
+POINTS = (8, 24, 48, 96, 192)
+EPSILONS = (3e-3, 1e-2, 3e-2)
+
+
+def _weights(res):
+    yy, xx = np.mgrid[0:res, 0:res] / res
+    return ((0.3 + xx) * (1.0 + 0.3 * np.cos(2.0 * yy)))[..., None] * np.array([1.0, 0.8, 0.6])
+
+
+def _scene(res, **integrator):
+    T = mi.ScalarTransform4f
+    return mi.load_dict({
+        "type": "scene",
+        "integrator": {"type": "sdf_phong", "shadows": "none", "ambient": [1.0, 1.0, 1.0],
+                       **integrator},
+        "s": {"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
+              "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.5}}},
+        "sensor": {"type": "perspective", "fov": 35,
+                   "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": res, "height": res,
+                            "pixel_format": "rgb", "rfilter": {"type": "gaussian"}},
+                   "sampler": {"type": "independent", "sample_count": SPP}}})
+
+
+def _finite_difference(res, weights):
+    scene = _scene(res)
+    params = mi.traverse(scene)
+
+    def value(x):
+        params["s.radius"] = 0.8 + x
+        params.update()
+        return np.sum(np.array(mi.render(scene, seed=SEED, spp=FD_SPP), np.float64) * weights)
+
+    return (value(FD_H) - value(-FD_H)) / (2 * FD_H)
+
+
+def _timed(fn, runs):
+    fn()
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return float(np.median(times))
+
+
+def _derivatives(scene, weights, runs):
+    """The forward derivative, and the ms of a forward and of a reverse gradient render."""
+    params = mi.traverse(scene)
+    w = mi.TensorXf(weights.astype(np.float32))
+    out = {}
+
+    def forward():
+        theta = mi.Float(0.0)
+        dr.enable_grad(theta)
+        params["s.radius"] = 0.8 + theta
+        params.update()
+        image = mi.render(scene, params, seed=SEED)
+        dr.forward(theta)
+        out["value"] = float(np.sum(np.array(dr.grad(image), np.float64) * weights))
+
+    def reverse():
+        dr.enable_grad(params["s.radius"])
+        params.update()
+        image = mi.render(scene, params, seed=SEED)
+        dr.backward(dr.sum(image * w, axis=None))
+        dr.eval(dr.grad(params["s.radius"]))
+        dr.sync_thread()
+        dr.disable_grad(params["s.radius"])
+        params["s.radius"] = 0.8
+        params.update()
+
+    fwd_ms = _timed(forward, runs)
+    rev_ms = _timed(reverse, runs)
+    return out["value"], fwd_ms, rev_ms
+
+
+def run(res=48, runs=5, tiny=False, progress=lambda s: None):
+    weights = _weights(res)
+    fd = _finite_difference(res, weights)
+    points = (8, 96) if tiny else POINTS
+    epsilons = (1e-2,) if tiny else EPSILONS
+    configs = [(p, 1e-2) for p in points] + [(96, e) for e in epsilons if e != 1e-2]
+    rows = []
+    plain, plain_fwd, plain_rev = _derivatives(_scene(res), weights, runs)
+    rows.append({"warp": False, "points": None, "epsilon": None, "derivative": plain,
+                 "rel_error": abs(plain - fd) / abs(fd), "forward_ms": plain_fwd,
+                 "reverse_ms": plain_rev})
+    for p, e in configs:
+        value, fwd_ms, rev_ms = _derivatives(
+            _scene(res, warp=True, warp_points=p, warp_epsilon=e), weights, runs)
+        rows.append({"warp": True, "points": p, "epsilon": e, "derivative": value,
+                     "rel_error": abs(value - fd) / abs(fd), "forward_ms": fwd_ms,
+                     "reverse_ms": rev_ms})
+        progress(f"warp: points {p}, epsilon {e:g}")
+    return {"res": res, "spp": SPP, "fd": fd, "fd_spp": FD_SPP, "fd_h": FD_H, "rows": rows}
