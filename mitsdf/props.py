@@ -224,7 +224,7 @@ TRACER_TABLE_ROWS = """``quality``               string  tracer preset: "draft",
 ``closed_form``           boolean intersect the undistorted sphere, box, ellipsoid and plane
                                   in closed form; false sphere-traces them too (true)
 ``warp_points``           integer with ``warp``: quadrature points of the warp field per ray
-                                  and shape, >= 1 (96)
+                                  and shape, >= 1 (48)
 ``warp_epsilon``          float   with ``warp``: the primary rays' field's regulariser
                                   (world units), > 0: smaller is less biased, noisier (1e-2)
 ``warp_shadow_epsilon``   float   with ``warp``: the same for the shadow edges' field (3e-3)

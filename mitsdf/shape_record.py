@@ -120,20 +120,30 @@ def attached(record):
 
 
 def widened(record, width):
-    """The record with each attached value broadcast to ``width`` lanes, once.
+    """The record with each attached value gathered to ``width`` lanes, once.
 
-    Reverse mode sums a wide gradient into a one-lane parameter with a reduction, and
-    Dr.Jit evaluates each reduction as a kernel of its own that recomputes everything the
-    gradient depends on. A value read n times (the distance at the hit and six times more
-    for the normal's derivative) would cost n such kernels; widened first, its n gradients
-    add up lane-wise and one reduction follows."""
+    A one-lane parameter read by wide lanes is broadcast, and reverse mode sums the wide
+    gradient back with a reduction; Dr.Jit evaluates each reduction as a kernel of its own
+    that recomputes everything the gradient depends on. With one such kernel per read (the
+    distance at the hit and six more reads for the normal's derivative) and per parameter,
+    a scene of two shapes compiled 18 kernels of ~5800 operations each (5 s of LLVM time).
+    A gather instead has a scatter-add as its adjoint, a side effect that joins the others in
+    one kernel."""
+    idx = dr.zeros(mi.UInt32, width)
+
+    def spread(v):
+        return dr.gather(mi.Float, v, idx)
+
     def widen(value):
         if not dr.grad_enabled(value) or dr.width(value) == width:
             return value
         if isinstance(value, mi.Transform4f):
-            zero = dr.zeros(mi.Matrix4f, width)
-            return mi.Transform4f(value.matrix + zero, value.inverse_transpose + zero)
-        return value + dr.zeros(type(value), width)
+            def mat(m):
+                return mi.Matrix4f([[spread(m[i][j]) for j in range(4)] for i in range(4)])
+            return mi.Transform4f(mat(value.matrix), mat(value.inverse_transpose))
+        if isinstance(value, mi.Float):
+            return spread(value)
+        return type(value)(*[spread(c) for c in value])
 
     return replace(record, params={k: widen(v) for k, v in record.params.items()},
                    values={k: widen(v) for k, v in record.values.items()})

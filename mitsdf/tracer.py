@@ -107,7 +107,7 @@ class TracerSettings:
     # The warp fields of silhouette and shadow-edge derivatives (mitsdf.warp; integrators'
     # ``warp`` property): quadrature points per ray and shape, and the weights' regularisers
     # (world units) of the primary rays' field and of the emitter sample's.
-    warp_points: int = 96
+    warp_points: int = 48
     warp_epsilon: float = 1e-2
     warp_shadow_epsilon: float = 3e-3
 

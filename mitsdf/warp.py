@@ -54,9 +54,10 @@ sharp edges (sdf_box) the warp is biased (measured: -15% on a box's half extent)
 shapes only (planes take no part); points are not cut at the first hit, so
 a silhouette hidden behind another shape still warps the pixels in front of it (biased where a
 hidden silhouette lies close to a visible one); pinhole sensors (no aperture); a reconstruction
-filter other than ``box``. Forward and reverse mode. Cost (sdf_sphere, 2 cores, warm): 48x48
-at 16 spp, a forward gradient render 13 ms -> 27 ms, a reverse one 14 ms -> 20 ms; 128x128 at
-16 spp, forward 13 -> 30 ms (peak memory 130 -> 240 MB), reverse 16 -> 25 ms (160 -> 740 MB).
+filter other than ``box``. Forward and reverse mode. Cost: ``docs/bench``, "Warp" (measured on a
+distorted sdf_sphere at 48x48, 16 spp: a forward gradient render 8.5 ms without the warp,
+182 ms with 48 points, 305 ms with 96; reverse 8.3, 144 and 282 ms; error against finite
+differences 4.7% at 24 points, 1.4% at 48, 1.2% at 96).
 The points of all rays are one wide array, summed per ray by a scatter-add: the kernel holds
 one distance and gradient evaluation per shape, not P.
 """
@@ -70,7 +71,7 @@ from mitsdf.shape_record import attached
 from mitsdf.shape_trace import local_gradient
 
 # The quadrature points per ray and shape and the regularisers EPS and EPS_EM are tracer
-# settings (``warp_points``, ``warp_epsilon``, ``warp_shadow_epsilon``; defaults 96, 1e-2,
+# settings (``warp_points``, ``warp_epsilon``, ``warp_shadow_epsilon``; defaults 48, 1e-2,
 # 3e-3); the constants below are the rest of the fields' design.
 GROW = 1.5         # the box the points lie in: the bound's half extents times GROW
 DELTA = 1.0        # weight of the grazing term (grad f . d)^2 / |grad f|^2

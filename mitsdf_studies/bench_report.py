@@ -161,7 +161,7 @@ def write_report(r, out):
               f"{g['peak_mb_after_gradient']:.0f} MB after the gradient renders."]
     wt = r["warp"]
     lines += ["", f"## Warp: silhouette-derivative error against time ({wt['res']}^2, "
-              f"{wt['spp']} spp, flat-shaded sphere, d/d radius)", "",
+              f"{wt['spp']} spp, flat-shaded distorted sphere, d/d `{wt['param']}`)", "",
               f"Reference: finite differences at {wt['fd_spp']} spp, h {wt['fd_h']:g}: "
               f"{wt['fd']:.1f}. Settings `warp_points` and `warp_epsilon` of the integrators "
               "(`mitsdf_studies/warp_trade.py`).", "",

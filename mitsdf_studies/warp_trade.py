@@ -1,10 +1,11 @@
 """The warp's trade: silhouette-derivative error against time, over the tracer settings
 ``warp_points`` and ``warp_epsilon`` (``mitsdf.warp``), as ``mitsdf bench`` reports it.
 
-Workload: a flat-shaded ``sdf_sphere`` (``sdf_phong``, ambient light only) on a black
-background, gaussian film filter, 16 spp, so that the derivative of sum(image * W) with
-respect to the radius (W a fixed smooth weight) lies at the silhouette. Reference: central
-finite differences of 256-spp renders, same seed. Error: |warp - FD| / |FD|, one seed; time:
+Workload: a flat-shaded distorted ``sdf_sphere`` (alpha 4, beta 0.08; ``sdf_phong``,
+ambient light only) on a black background, gaussian film filter, 16 spp, so that the
+derivative of sum(image * W) with respect to ``distort_beta`` (W a fixed smooth weight) lies
+at the rippled silhouette (an undistorted sphere's radius is too easy: 8 points are within
+1.1% there). Reference: central finite differences of 256-spp renders, same seed. Error: |warp - FD| / |FD|, one seed; time:
 median of a forward and of a reverse gradient render.
 """
 
@@ -14,7 +15,11 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-SPP, FD_SPP, FD_H, SEED = 16, 256, 3e-2, 7
+from mitsdf.tracer import TracerSettings
+
+SPP, FD_SPP, FD_H, SEED = 16, 256, 1e-2, 7
+BETA = 0.08
+KEY = "s.distort_beta"
 POINTS = (8, 24, 48, 96, 192)
 EPSILONS = (3e-3, 1e-2, 3e-2)
 
@@ -31,6 +36,7 @@ def _scene(res, **integrator):
         "integrator": {"type": "sdf_phong", "shadows": "none", "ambient": [1.0, 1.0, 1.0],
                        **integrator},
         "s": {"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
+              "distort_alpha": 4.0, "distort_beta": BETA,
               "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.5}}},
         "sensor": {"type": "perspective", "fov": 35,
                    "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
@@ -44,7 +50,7 @@ def _finite_difference(res, weights):
     params = mi.traverse(scene)
 
     def value(x):
-        params["s.radius"] = 0.8 + x
+        params[KEY] = BETA + x
         params.update()
         return np.sum(np.array(mi.render(scene, seed=SEED, spp=FD_SPP), np.float64) * weights)
 
@@ -70,21 +76,21 @@ def _derivatives(scene, weights, runs):
     def forward():
         theta = mi.Float(0.0)
         dr.enable_grad(theta)
-        params["s.radius"] = 0.8 + theta
+        params[KEY] = BETA + theta
         params.update()
         image = mi.render(scene, params, seed=SEED)
         dr.forward(theta)
         out["value"] = float(np.sum(np.array(dr.grad(image), np.float64) * weights))
 
     def reverse():
-        dr.enable_grad(params["s.radius"])
+        params[KEY] = BETA
+        dr.enable_grad(params[KEY])
         params.update()
         image = mi.render(scene, params, seed=SEED)
         dr.backward(dr.sum(image * w, axis=None))
-        dr.eval(dr.grad(params["s.radius"]))
+        dr.eval(dr.grad(params[KEY]))
         dr.sync_thread()
-        dr.disable_grad(params["s.radius"])
-        params["s.radius"] = 0.8
+        dr.disable_grad(params[KEY])
         params.update()
 
     fwd_ms = _timed(forward, runs)
@@ -97,7 +103,9 @@ def run(res=48, runs=5, tiny=False, progress=lambda s: None):
     fd = _finite_difference(res, weights)
     points = (8, 96) if tiny else POINTS
     epsilons = (1e-2,) if tiny else EPSILONS
-    configs = [(p, 1e-2) for p in points] + [(96, e) for e in epsilons if e != 1e-2]
+    default = TracerSettings()
+    configs = ([(p, default.warp_epsilon) for p in points]
+               + [(default.warp_points, e) for e in epsilons if e != default.warp_epsilon])
     rows = []
     plain, plain_fwd, plain_rev = _derivatives(_scene(res), weights, runs)
     rows.append({"warp": False, "points": None, "epsilon": None, "derivative": plain,
@@ -110,4 +118,5 @@ def run(res=48, runs=5, tiny=False, progress=lambda s: None):
                      "rel_error": abs(value - fd) / abs(fd), "forward_ms": fwd_ms,
                      "reverse_ms": rev_ms})
         progress(f"warp: points {p}, epsilon {e:g}")
-    return {"res": res, "spp": SPP, "fd": fd, "fd_spp": FD_SPP, "fd_h": FD_H, "rows": rows}
+    return {"res": res, "spp": SPP, "param": KEY, "fd": fd, "fd_spp": FD_SPP, "fd_h": FD_H,
+            "rows": rows}
