@@ -64,7 +64,7 @@ one distance and gradient evaluation per shape, not P.
 
 import drjit as dr
 import mitsuba as mi
-from mitsuba.ad.integrators.common import mis_weight
+from mitsuba.ad.integrators.common import RBIntegrator, mis_weight
 
 from mitsdf import bounds, query
 from mitsdf.shape_record import attached
@@ -423,3 +423,19 @@ def render_backward(integ, scene, params, grad_in, sensor, seed, spp):
             motion = dr.dot(dr.grad(leaf.o), ray_att.o) + dr.dot(dr.grad(leaf.d), ray_att.d)
             if dr.grad_enabled(motion):
                 dr.backward_from(motion)
+
+
+class WarpedRBIntegrator(RBIntegrator):
+    """Base of the integrators with a ``warp`` property: their derivative renders are this
+    module's where ``warp`` is on, ``RBIntegrator``'s otherwise (a subclass, not a mixin:
+    nanobind types take one base)."""
+
+    def render_forward(self, scene, params, sensor=0, seed=0, spp=0):
+        if not self.warp:
+            return super().render_forward(scene, params, sensor, seed, spp)
+        return render_forward(self, scene, params, sensor, seed, spp)
+
+    def render_backward(self, scene, params, grad_in, sensor=0, seed=0, spp=0):
+        if not self.warp:
+            return super().render_backward(scene, params, grad_in, sensor, seed, spp)
+        return render_backward(self, scene, params, grad_in, sensor, seed, spp)

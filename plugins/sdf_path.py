@@ -55,7 +55,6 @@ from mitsdf.props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS, read_bool, read_
 # The tracer settings' rows of the parameter table, written once (mitsdf.props).
 __doc__ = __doc__.replace("{tracer_settings}\n", TRACER_TABLE_ROWS)
 PLUGIN = "sdf_path"
-RBIntegrator = mi.ad.integrators.common.RBIntegrator
 mis_weight = mi.ad.integrators.common.mis_weight
 
 
@@ -68,7 +67,7 @@ def _check_props(props):
         read_bool(props, PLUGIN, name, False)
 
 
-class SDFPath(RBIntegrator):
+class SDFPath(warp.WarpedRBIntegrator):
     # The module docstring is the plugin's reference; help() on the class shows it too.
     __doc__ = __doc__
     PLUGIN = PLUGIN
@@ -116,17 +115,7 @@ class SDFPath(RBIntegrator):
                        dr.select(infinite, along.maxt, to.maxt), si.time, si.wavelengths)
         return ~query.ray_test(scene, ray, active, self.settings)
 
-    # ---- RBIntegrator ----------------------------------------------------------------------
-    def render_forward(self, scene, params, sensor=0, seed=0, spp=0):
-        if not self.warp:
-            return super().render_forward(scene, params, sensor, seed, spp)
-        return warp.render_forward(self, scene, params, sensor, seed, spp)
-
-    def render_backward(self, scene, params, grad_in, sensor=0, seed=0, spp=0):
-        if not self.warp:
-            return super().render_backward(scene, params, grad_in, sensor, seed, spp)
-        return warp.render_backward(self, scene, params, grad_in, sensor, seed, spp)
-
+    # ---- RBIntegrator (derivative renders: warp.WarpedRBIntegrator) ------------------------
     @dr.syntax
     def sample(self, mode, scene, sampler, ray, δL, state_in, active, **kwargs):
         """See ``mi.ad.integrators.common.ADIntegrator.sample``: ``prb``'s loop, with the scene

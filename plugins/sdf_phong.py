@@ -63,10 +63,9 @@ AOVS = {"depth": ["depth.T"], "normal": ["normal.X", "normal.Y", "normal.Z"],
         "steps": ["steps.N"]}
 SHADOW_OFFSET = 10.0  # in hit tolerances
 SHADOW_EPSILON = 1e-4  # a shadow ray stops this fraction short of the light, as Mitsuba's do
-RBIntegrator = mi.ad.integrators.common.RBIntegrator
 
 
-class SDFPhong(RBIntegrator):
+class SDFPhong(warp.WarpedRBIntegrator):
     # The module docstring is the plugin's reference; help() on the class shows it too.
     __doc__ = __doc__
     PLUGIN = PLUGIN
@@ -183,17 +182,7 @@ class SDFPhong(RBIntegrator):
                 aovs.append(mi.Float(steps))
         return mi.Spectrum(L), hit, aovs
 
-    # ---- RBIntegrator ----------------------------------------------------------------------
-    def render_forward(self, scene, params, sensor=0, seed=0, spp=0):
-        if not self.warp:
-            return super().render_forward(scene, params, sensor, seed, spp)
-        return warp.render_forward(self, scene, params, sensor, seed, spp)
-
-    def render_backward(self, scene, params, grad_in, sensor=0, seed=0, spp=0):
-        if not self.warp:
-            return super().render_backward(scene, params, grad_in, sensor, seed, spp)
-        return warp.render_backward(self, scene, params, grad_in, sensor, seed, spp)
-
+    # ---- RBIntegrator (derivative renders: warp.WarpedRBIntegrator) ------------------------
     def sample(self, mode, scene, sampler, ray, δL=None, δaovs=None, state_in=None,
                active=True, **kwargs):
         """See ``mi.ad.integrators.common.RBIntegrator``: the primal phase shades detached;

@@ -12,10 +12,16 @@ Mitsuba's ``direct_projective`` on the same scene with a native sphere gave -225
 and -1359 (centre x) against finite differences -2264 and -1358.
 """
 
+import os
+import subprocess
+import sys
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 import pytest
+
+import image_derivatives
 
 T = mi.ScalarTransform4f
 RES = 48
@@ -23,19 +29,13 @@ SPP = 16
 FD_SPP = 256
 FD_H = 1e-2
 SEED = 7
-
-_yy, _xx = np.mgrid[0:RES, 0:RES] / RES
-WEIGHTS = ((0.3 + _xx) * (1.0 + 0.3 * np.cos(2.0 * _yy)))[..., None] * np.array([1.0, 0.8, 0.6])
+WEIGHTS = image_derivatives.weights(RES)
 
 
-def scene(warp, distort=False):
-    occluder = {"type": "sdf_sphere", "radius": 0.5, "center": [0.0, 0.0, 0.8],
-                "bsdf": {"type": "diffuse"}}
-    if distort:
-        occluder.update(distort_alpha=3.0, distort_beta=0.05)
-    return mi.load_dict({
-        "type": "scene", "integrator": {"type": "sdf_path", "max_depth": 2, "warp": warp},
-        "s": occluder,
+def scene_dict(occluder, integrator):
+    """The floor, the light and the camera around ``occluder``."""
+    return {
+        "type": "scene", "integrator": integrator, "s": occluder,
         "floor": {"type": "rectangle", "to_world": T().scale(3.0),
                   "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.5}}},
         "light": {"type": "sphere", "radius": 0.15, "center": [-1.0, 0.0, 2.5],
@@ -44,39 +44,24 @@ def scene(warp, distort=False):
                    "to_world": T().look_at([1.6, 0, 3], [1.6, 0, 0], [0, 1, 0]),
                    "film": {"type": "hdrfilm", "width": RES, "height": RES,
                             "pixel_format": "rgb", "rfilter": {"type": "gaussian"}},
-                   "sampler": {"type": "independent", "sample_count": SPP}}})
+                   "sampler": {"type": "independent", "sample_count": SPP}}}
 
 
-def _set(params, key, base, x):
-    if key == "s.center":
-        params[key] = mi.Point3f(base.x + x, base.y, base.z)
-    else:
-        params[key] = base + x
-    params.update()
+def scene(warp, distort=False):
+    occluder = {"type": "sdf_sphere", "radius": 0.5, "center": [0.0, 0.0, 0.8],
+                "bsdf": {"type": "diffuse"}}
+    if distort:
+        occluder.update(distort_alpha=3.0, distort_beta=0.05)
+    return mi.load_dict(scene_dict(occluder, {"type": "sdf_path", "max_depth": 2,
+                                              "warp": warp}))
 
 
 def finite_difference(sc, key, h=FD_H, seed=SEED):
-    params = mi.traverse(sc)
-    base = type(params[key])(params[key])
-
-    def value(x):
-        _set(params, key, base, mi.Float(x))
-        return np.sum(np.array(mi.render(sc, seed=seed, spp=FD_SPP), np.float64) * WEIGHTS)
-
-    out = (value(h) - value(-h)) / (2 * h)
-    _set(params, key, base, mi.Float(0.0))
-    return out
+    return image_derivatives.finite_difference(sc, key, WEIGHTS, h, seed, FD_SPP)
 
 
 def forward(sc, key):
-    params = mi.traverse(sc)
-    base = type(params[key])(params[key])
-    theta = mi.Float(0.0)
-    dr.enable_grad(theta)
-    _set(params, key, base, theta)
-    image = mi.render(sc, params, seed=SEED)
-    dr.forward(theta)
-    return float(np.sum(np.array(dr.grad(image), np.float64) * WEIGHTS))
+    return image_derivatives.forward(sc, key, WEIGHTS, SEED)
 
 
 CASES = [("s.radius", False), ("s.center", False), ("s.distort_beta", True)]
@@ -98,13 +83,7 @@ def test01_shadow_edges_match_finite_differences(key, distort):
 
 def test02_reverse_equals_forward():
     """The same derivative in reverse and forward mode (render_backward / render_forward)."""
-    sc = scene(True)
-    params = mi.traverse(sc)
-    dr.enable_grad(params["s.radius"])
-    params.update()
-    image = mi.render(sc, params, seed=SEED)
-    dr.backward(dr.sum(image * mi.TensorXf(WEIGHTS.astype(np.float32)), axis=None))
-    rev = float(dr.grad(params["s.radius"])[0])
+    rev = image_derivatives.reverse(scene(True), "s.radius", WEIGHTS, SEED)
     fwd = forward(scene(True), "s.radius")
     assert abs(rev - fwd) <= 1e-3 * abs(fwd), (rev, fwd)
 
@@ -127,25 +106,35 @@ def native_scene():
     size, radius and centre carried by ``to_world`` (a native sphere's only parameter). The
     film's ``sample_border`` that Mitsuba's warning suggests is left off: with it the
     derivative measured -2639 against finite differences of -2264 (without: -2255)."""
-    d = {"type": "scene", "integrator": {"type": "direct_projective"},
-         "s": {"type": "sphere", "bsdf": {"type": "diffuse"}},
-         "floor": {"type": "rectangle", "to_world": T().scale(3.0),
-                   "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.5}}},
-         "light": {"type": "sphere", "radius": 0.15, "center": [-1.0, 0.0, 2.5],
-                   "emitter": {"type": "area", "radiance": {"type": "rgb", "value": 400.0}}},
-         "sensor": {"type": "perspective", "fov": 26,
-                    "to_world": T().look_at([1.6, 0, 3], [1.6, 0, 0], [0, 1, 0]),
-                    "film": {"type": "hdrfilm", "width": RES, "height": RES,
-                             "pixel_format": "rgb", "rfilter": {"type": "gaussian"}},
-                    "sampler": {"type": "independent", "sample_count": SPP}}}
-    return mi.load_dict(d)
+    return mi.load_dict(scene_dict({"type": "sphere", "bsdf": {"type": "diffuse"}},
+                                   {"type": "direct_projective"}))
 
 
 @pytest.mark.parametrize("key", ["radius", "center.x"])
 def test04_matches_mitsubas_direct_projective(key):
     """The undistorted sdf_sphere's whole derivative (here all of it at the shadow edge)
     against Mitsuba's projective-sampling ``direct_projective`` on a native sphere of the
-    same size and place: within 5%, both in reverse mode at the same spp."""
+    same size and place: within 5%, both in forward mode at the same spp. Mitsuba's side
+    runs in a process of its own: ``direct_projective`` leaves AD state behind that makes
+    later forward-mode renders in the process fail ("forward-propagate derivatives across
+    edge ... outside of the current dr.isolate_grad() scope"; after its reverse mode this
+    also hits Mitsuba's own ``prb``)."""
+    code = (f"import sys; sys.path.insert(0, {os.path.dirname(__file__)!r})\n"
+            "import mitsuba as mi; mi.set_variant('llvm_ad_rgb')\n"
+            "import test_shadow_edges as t\n"
+            f"print('derivative', t.direct_projective_derivative({key!r}))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    theirs = float(out.stdout.split("derivative")[-1])
+    ours = image_derivatives.forward(scene(True), "s.radius" if key == "radius" else "s.center",
+                                     WEIGHTS, SEED, spp=64)
+    print(f"{key}: direct_projective {theirs:.1f}, sdf_path warp {ours:.1f}")
+    assert abs(theirs) > 500.0
+    assert abs(ours - theirs) <= 0.05 * abs(theirs), (ours, theirs)
+
+
+def direct_projective_derivative(key):
+    """d sum(image * W) / d (radius or centre x) of the native scene, forward mode, 64 spp."""
     sc = native_scene()
     params = mi.traverse(sc)
     theta = mi.Float(0.0)
@@ -155,18 +144,5 @@ def test04_matches_mitsubas_direct_projective(key):
     params["s.to_world"] = mi.Transform4f().translate(mi.Vector3f(x, 0.0, 0.8)).scale(r)
     params.update()
     image = mi.render(sc, params, seed=SEED, spp=64)
-    dr.backward(dr.sum(image * mi.TensorXf(WEIGHTS.astype(np.float32)), axis=None))
-    theirs = float(dr.grad(theta)[0])
-
-    ours_sc = scene(True)
-    p = mi.traverse(ours_sc)
-    name = "s.radius" if key == "radius" else "s.center"
-    dr.enable_grad(p[name])
-    p.update()
-    image = mi.render(ours_sc, p, seed=SEED, spp=64)
-    dr.backward(dr.sum(image * mi.TensorXf(WEIGHTS.astype(np.float32)), axis=None))
-    g = dr.grad(p[name])
-    ours = float(g[0]) if key == "radius" else float(g.x[0])
-    print(f"{key}: direct_projective {theirs:.1f}, sdf_path warp {ours:.1f}")
-    assert abs(theirs) > 500.0
-    assert abs(ours - theirs) <= 0.05 * abs(theirs), (ours, theirs)
+    dr.forward(theta)
+    return float(np.sum(np.array(dr.grad(image), np.float64) * WEIGHTS))

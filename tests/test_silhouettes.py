@@ -13,6 +13,8 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
+import image_derivatives
+
 T = mi.ScalarTransform4f
 RES = 48
 SPP = 16
@@ -20,8 +22,7 @@ FD_SPP = 256
 FD_H = 3e-2
 SEED = 7
 
-_yy, _xx = np.mgrid[0:RES, 0:RES] / RES
-WEIGHTS = ((0.3 + _xx) * (1.0 + 0.3 * np.cos(2.0 * _yy)))[..., None] * np.array([1.0, 0.8, 0.6])
+WEIGHTS = image_derivatives.weights(RES)
 
 
 INTEGRATORS = {"sdf_path": {"type": "sdf_path", "max_depth": 2},
@@ -48,36 +49,16 @@ def scene(warp, sensor="perspective", rfilter="gaussian", integrator="sdf_path",
         "sensor": sens})
 
 
-def _set(params, key, base, x):
-    if key == "s.center":
-        params[key] = mi.Point3f(base.x + x, base.y, base.z)
-    else:
-        params[key] = base + x
-    params.update()
-
-
 def finite_difference(sc, key, h=FD_H, seed=SEED):
-    params = mi.traverse(sc)
-    base = type(params[key])(params[key])
-
-    def value(x):
-        _set(params, key, base, mi.Float(x))
-        return np.sum(np.array(mi.render(sc, seed=seed, spp=FD_SPP), np.float64) * WEIGHTS)
-
-    out = (value(h) - value(-h)) / (2 * h)
-    _set(params, key, base, mi.Float(0.0))
-    return out
+    return image_derivatives.finite_difference(sc, key, WEIGHTS, h, seed, FD_SPP)
 
 
 def forward(sc, key):
-    params = mi.traverse(sc)
-    base = type(params[key])(params[key])
-    theta = mi.Float(0.0)
-    dr.enable_grad(theta)
-    _set(params, key, base, theta)
-    image = mi.render(sc, params, seed=SEED)
-    dr.forward(theta)
-    return float(np.sum(np.array(dr.grad(image), np.float64) * WEIGHTS))
+    return image_derivatives.forward(sc, key, WEIGHTS, SEED)
+
+
+def reverse(sc, key):
+    return image_derivatives.reverse(sc, key, WEIGHTS, SEED)
 
 
 CASES = [("sdf_path", "perspective", "s.radius"), ("sdf_path", "perspective", "s.center"),
@@ -105,13 +86,7 @@ def test01_warp_matches_finite_differences(integrator, sensor, key):
 @pytest.mark.parametrize("integrator", sorted(INTEGRATORS))
 def test02_reverse_equals_forward(integrator):
     """The same derivative in reverse and forward mode (render_backward / render_forward)."""
-    sc = scene(True, integrator=integrator)
-    params = mi.traverse(sc)
-    dr.enable_grad(params["s.radius"])
-    params.update()
-    image = mi.render(sc, params, seed=SEED)
-    dr.backward(dr.sum(image * mi.TensorXf(WEIGHTS.astype(np.float32)), axis=None))
-    rev = float(dr.grad(params["s.radius"])[0])
+    rev = reverse(scene(True, integrator=integrator), "s.radius")
     fwd = forward(scene(True, integrator=integrator), "s.radius")
     assert abs(rev - fwd) <= 1e-3 * abs(fwd), (rev, fwd)
 
@@ -162,13 +137,7 @@ def test04_warp_on_a_lit_sphere(integrator):
     fd = finite_difference(lit_scene(False, integrator), "s.radius")
     fwd = forward(lit_scene(True, integrator), "s.radius")
     plain = forward(lit_scene(False, integrator), "s.radius")
-    sc = lit_scene(True, integrator)
-    params = mi.traverse(sc)
-    dr.enable_grad(params["s.radius"])
-    params.update()
-    image = mi.render(sc, params, seed=SEED)
-    dr.backward(dr.sum(image * mi.TensorXf(WEIGHTS.astype(np.float32)), axis=None))
-    rev = float(dr.grad(params["s.radius"])[0])
+    rev = reverse(lit_scene(True, integrator), "s.radius")
     print(f"lit {integrator}: FD {fd:.2f}, warp forward {fwd:.2f} reverse {rev:.2f}, "
           f"no warp {plain:.2f}")
     assert abs(fwd - fd) <= 0.1 * abs(fd), (fwd, fd)
