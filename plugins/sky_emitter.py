@@ -28,8 +28,8 @@ import mitsuba as mi
 import numpy as np
 
 from mitsdf.kernel_data import opaque_values
-from mitsdf.props import (ConstantColor, check_value, d65, fail, read_float, read_rgb,
-                          read_transform, reject_unknown, rgb_to_emission)
+from mitsdf.props import (ConstantColor, ParameterError, check_value, d65, fail, read_float,
+                          read_rgb, read_transform, reject_unknown, rgb_to_emission)
 
 # Infinite emitters have no scene bounds here (Python emitters get no set_scene call): the
 # sampled position sits this far along the direction, far outside any scene of ours.
@@ -60,9 +60,10 @@ class ProceduralSky(mi.Emitter):
         self._refresh()
 
     def _refresh(self):
-        """The kernel's own copies of the parameters, made in one fixed order (see
+        """The accepted values, and the kernel's own copies of the parameters, made in one fixed order (see
         mitsdf.kernel_data), so an edit through mi.traverse changes values, not the kernel."""
-        m = np.array(self.to_world.matrix, dtype=np.float64).reshape(4, 4)
+        self._accepted = self._values()
+        m = self._accepted[2]
         values = opaque_values([(k, mi.Float, float(v[0])) for k, v in self.floats.items()]
                                + [("to_local", mi.Transform4f,
                                    np.linalg.inv(m).astype(np.float32))])
@@ -123,17 +124,32 @@ class ProceduralSky(mi.Emitter):
             cb.put(k, v, mi.ParamFlags.NonDifferentiable)
         cb.put("to_world", self.to_world, mi.ParamFlags.NonDifferentiable)
 
+    def _values(self):
+        """The parameters as Python values (what an edit is checked on, and undone to)."""
+        return ({k: float(v[0]) for k, v in self.floats.items()},
+                {k: [float(c[0]) for c in v] for k, v in self.colors.items()},
+                np.array(self.to_world.matrix, dtype=np.float64).reshape(4, 4))
+
     def parameters_changed(self, keys=[]):
-        # Checked as a load checks them (read_float, read_rgb, read_transform).
-        for k, v in self.floats.items():
-            check_value(self.PLUGIN, k, float(v[0]), self.positive[k])
-        for k, v in self.colors.items():
-            rgb = [float(c[0]) for c in v]
-            check_value(self.PLUGIN, k, rgb)
-            if min(rgb) < 0:
-                fail(self.PLUGIN, k, f"must be non-negative (got {rgb})")
-        m = np.array(self.to_world.matrix, dtype=np.float64).ravel().tolist()
-        check_value(self.PLUGIN, "to_world", m)
+        # Checked as a load checks them (read_float, read_rgb, read_transform); a refused
+        # edit is undone, so the sky keeps rendering what it rendered before.
+        floats, colors, m = self._values()
+        try:
+            for k, v in floats.items():
+                check_value(self.PLUGIN, k, v, self.positive[k])
+            for k, rgb in colors.items():
+                check_value(self.PLUGIN, k, rgb)
+                if min(rgb) < 0:
+                    fail(self.PLUGIN, k, f"must be non-negative (got {rgb})")
+            check_value(self.PLUGIN, "to_world", m.ravel().tolist())
+        except ParameterError:
+            floats, colors, m = self._accepted
+            for k, v in floats.items():
+                mi.set_property(self.floats[k], mi.Float(v))
+            for k, rgb in colors.items():
+                mi.set_property(self.colors[k], mi.Color3f(rgb))
+            mi.set_property(self.to_world, mi.Transform4f(m.astype(np.float32)))
+            raise
         self._refresh()
 
     def to_string(self):

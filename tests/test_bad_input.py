@@ -1,6 +1,7 @@
 """Bad input to the BSDF, the skies and the integrator: refused at load, naming the plugin
 and the parameter (the shapes' and the CLI's cases are in their own test files)."""
 
+import numpy as np
 import pytest
 
 import mitsuba as mi
@@ -52,9 +53,19 @@ def test02_nothing_half_loaded():
 
 
 def test03_bad_sky_edit_is_refused():
-    scene = mi.load_dict({"type": "scene", "sky": {"type": "firework"}})
+    scene = mi.load_dict({"type": "scene", "sky": {"type": "firework"},
+                          "integrator": {"type": "sdf_phong"}})
     params = mi.traverse(scene)
     key = next(k for k in params.keys() if k.endswith(".scale"))
+    before = np.array(mi.render(scene, sensor=sensor(), spp=1))
     params[key] = -1.0
     with pytest.raises(Exception, match="firework: parameter 'scale'"):
         params.update()
+    # Undone: the parameter and the picture are what they were.
+    assert float(mi.traverse(scene)[key][0]) == 1.0
+    assert np.array_equal(np.array(mi.render(scene, sensor=sensor(), spp=1)), before)
+
+
+def sensor():
+    return mi.load_dict({"type": "perspective", "film": {"type": "hdrfilm", "width": 8,
+                                                         "height": 8}})
