@@ -175,6 +175,21 @@ def read_string(props, plugin, name, default):
     return value
 
 
+# Read by Mitsuba's C++ SamplingIntegrator but ignored by its Python AD integrators' render
+# (mi.ad.integrators.common.ADIntegrator: one wavefront, no time limit), which mitsdf's are.
+IGNORED_BY_AD_RENDER = {
+    "samples_per_pass": "renders every sample in one pass (mitsdf render splits long "
+                        "renders into passes by itself)",
+    "timeout": "has no time limit",
+}
+
+
+def refuse_ignored_by_ad_render(props, plugin):
+    for name, why in IGNORED_BY_AD_RENDER.items():
+        if name in props:
+            fail(plugin, name, f"is not honoured: {plugin} {why}")
+
+
 def reject_unknown(props, plugin, known):
     """Mitsuba would also refuse them, but later and without saying what is accepted."""
     unknown = [k for k in props.unqueried() if not k.startswith("_arg_")]

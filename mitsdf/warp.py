@@ -46,7 +46,7 @@ distort_beta 1164 (1159). Not handled: later bounces' shadow edges, the BSDF-sam
 of the first bounce's direct light (its MIS share), delta emitters (point, spot, directional:
 their shadow edges need a warp in the shading point, not in the sample), a textured
 emitter's radiance along d' (evaluated at d). Cost (that scene, 48x48 at 16 spp, 2 cores,
-warm): forward gradient render 42 -> 63 ms, reverse 32 -> 39 ms (one shadow ray and one
+warm, 96 points): forward gradient render 42 -> 63 ms, reverse 32 -> 39 ms (one shadow ray and one
 attached intersection more per sample, five fields on P points).
 
 Limits: the level-set motion is the silhouette's motion only where the surface is smooth: at
@@ -67,6 +67,7 @@ import mitsuba as mi
 from mitsuba.ad.integrators.common import RBIntegrator, mis_weight
 
 from mitsdf import bounds, query
+from mitsdf.props import refuse_ignored_by_ad_render
 from mitsdf.shape_record import attached
 from mitsdf.shape_trace import local_gradient
 
@@ -428,7 +429,11 @@ def render_backward(integ, scene, params, grad_in, sensor, seed, spp):
 class WarpedRBIntegrator(RBIntegrator):
     """Base of the integrators with a ``warp`` property: their derivative renders are this
     module's where ``warp`` is on, ``RBIntegrator``'s otherwise (a subclass, not a mixin:
-    nanobind types take one base)."""
+    nanobind types take one base). Properties its render ignores are refused at load."""
+
+    def __init__(self, props):
+        refuse_ignored_by_ad_render(props, self.PLUGIN)
+        super().__init__(props)
 
     def render_forward(self, scene, params, sensor=0, seed=0, spp=0):
         if not self.warp:

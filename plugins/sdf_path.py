@@ -16,6 +16,9 @@ by path replay as Mitsuba's ``prb``.
                                   (e.g. gaussian) and a pinhole sensor (false)
 ========================= ======= ===========================================================
 
+Mitsuba's ``samples_per_pass`` and ``timeout`` are refused: the AD render this integrator
+uses (Mitsuba's ``ADIntegrator.render``) would ignore them.
+
 ``max_depth``, ``rr_depth`` and ``hide_emitters`` mean what they mean in Mitsuba's ``path``;
 the other properties are the tracer settings of ``mitsdf.TracerSettings``, as in ``sdf_phong``.
 Every ray, primary, bounce and shadow ray, goes through ``mitsdf.ray_intersect`` and
@@ -27,8 +30,9 @@ plus the interior derivatives of SDF hits with respect to shape parameters (the 
 derivative of each hit; each bounce ray is spawned detached, as in ``prb``). Silhouettes
 seen by primary rays are differentiated with ``warp`` true (a reparameterisation of the
 primary rays by a warp field of the SDFs, after Vicini, Speierer and Jakob 2022: see
-``mitsdf.warp``; a gradient render costs about twice the plain one, the primal nothing
-more; within a few percent on smooth shapes, biased by ~15% at sharp edges
+``mitsdf.warp``; a gradient render costs about 20 times the plain gradient render at the
+default ``warp_points``, measured in ``docs/bench`` "Warp"; the primal nothing more; within
+a few percent on smooth shapes, biased by ~15% at sharp edges
 such as a box's). With ``warp`` the shadow edges cast by SDF shapes onto the surfaces that
 primary rays meet (SDF or native) are differentiated too: the direction of that first
 bounce's emitter sample is warped by a second field (``mitsdf.warp.emitter_term``; within

@@ -30,6 +30,9 @@ by ten hit tolerances, which keeps the receiver from shadowing itself, and is ai
 light's sample from there; it stops short of the light's own surface. The seed's exp(-0.00005 t^3) fog is
 ``fog_density`` = 5e-5 with ``fog_color`` black.
 
+Mitsuba's ``samples_per_pass`` and ``timeout`` are refused: the AD render this integrator
+uses (Mitsuba's ``ADIntegrator.render``) would ignore them.
+
 Derivatives, forward or reverse (``mi.render(..., params=...)``), come from one shading pass
 with gradients on after the detached primal one, as Mitsuba's ``prb`` does for a path of one
 vertex: BSDF, emitter and shape parameters through the hit (the exact implicit derivative

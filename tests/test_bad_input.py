@@ -32,6 +32,10 @@ BAD = [
     ({"type": "sdf_path", "warp_points": 0}, "sdf_path", "warp_points"),
     ({"type": "sdf_phong", "warp_epsilon": -1e-2}, "sdf_phong", "warp_epsilon"),
     ({"type": "sdf_path", "closed_form": 1}, "sdf_path", "closed_form"),
+    # Mitsuba's SamplingIntegrator reads these; the AD render mitsdf's integrators use ignores
+    # them, so they are refused rather than silently dropped.
+    ({"type": "sdf_phong", "samples_per_pass": 16}, "sdf_phong", "samples_per_pass"),
+    ({"type": "sdf_path", "timeout": 1.0}, "sdf_path", "timeout"),
 ]
 
 
