@@ -13,6 +13,8 @@ in float32 the discriminant loses every digit for a small sphere seen from afar.
 import drjit as dr
 import mitsuba as mi
 
+from mitsdf import bounds
+
 NAN = float("nan")
 
 
@@ -50,10 +52,7 @@ def ellipsoid(o, d, params):
 
 def box(o, d, params):
     h = params["half_extents"]
-    inv = dr.rcp(d)
-    ta, tb = (-h - o) * inv, (h - o) * inv
-    t_in = dr.max(dr.minimum(ta, tb))
-    t_out = dr.min(dr.maximum(ta, tb))
+    t_in, t_out = bounds.clip_box(o, d, -h, h)   # the slab test the bounds clip with
     hit = t_in <= t_out
     return dr.select(hit, t_in, NAN), dr.select(hit, t_out, NAN)
 
