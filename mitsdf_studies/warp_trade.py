@@ -9,8 +9,6 @@ at the rippled silhouette (an undistorted sphere's radius is too easy: 8 points 
 median of a forward and of a reverse gradient render.
 """
 
-import time
-
 import drjit as dr
 import mitsuba as mi
 import numpy as np
@@ -57,16 +55,6 @@ def _finite_difference(res, weights):
     return (value(FD_H) - value(-FD_H)) / (2 * FD_H)
 
 
-def _timed(fn, runs):
-    fn()
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) * 1e3)
-    return float(np.median(times))
-
-
 def _derivatives(scene, weights, runs):
     """The forward derivative, and the ms of a forward and of a reverse gradient render."""
     params = mi.traverse(scene)
@@ -93,8 +81,9 @@ def _derivatives(scene, weights, runs):
         dr.disable_grad(params[KEY])
         params.update()
 
-    fwd_ms = _timed(forward, runs)
-    rev_ms = _timed(reverse, runs)
+    from mitsdf_studies.bench import timed   # (bench imports this module)
+    fwd_ms = timed(forward, runs)
+    rev_ms = timed(reverse, runs)
     return out["value"], fwd_ms, rev_ms
 
 
