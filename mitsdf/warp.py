@@ -66,7 +66,7 @@ import drjit as dr
 import mitsuba as mi
 from mitsuba.ad.integrators.common import RBIntegrator, mis_weight
 
-from mitsdf import bounds, query
+from mitsdf import bounds, dispatch, query
 from mitsdf.props import refuse_ignored_by_ad_render
 from mitsdf.shape_record import attached
 from mitsdf.shape_trace import local_gradient
@@ -254,10 +254,11 @@ def emitter_term(integ, scene, sampler, ray, ray_att):
             return None
         si_att = integ.intersect(scene, ray_att, mi.Bool(True))
     si = dr.detach(si_att)
+    calls = dispatch.SceneCalls(scene)
     on = si.is_valid()
     if integ.hide_emitters:
-        on &= si.emitter(scene) == None   # noqa: E711 (sample() skips those hits)
-    bsdf = si.bsdf(ray)
+        on &= calls.emitter(si) == None   # noqa: E711 (sample() skips those hits)
+    bsdf = calls.bsdf(si)
     on &= mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
     ds, em_weight = scene.sample_emitter_direction(si, sampler.clone().next_2d(), False, on)
     on &= (ds.pdf != 0.0) & ~ds.delta & dr.any(em_weight != 0.0)

@@ -52,7 +52,7 @@ MIS share; small for small emitters), silhouettes seen by bounce rays.
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import query, warp
+from mitsdf import dispatch, query, warp
 from mitsdf.props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS, read_bool, read_int,
                           read_tracer_settings, reject_unknown)
 
@@ -89,11 +89,11 @@ class SDFPath(warp.WarpedRBIntegrator):
     def intersect(self, scene, ray, active):
         return query.ray_intersect(scene, ray, mi.RayFlags.All, active, self.settings)
 
-    def skip_area_emitters(self, scene, ray, si, active):
+    def skip_area_emitters(self, scene, calls, ray, si, active):
         """``si`` moved past every area emitter it meets along ``ray`` (on lanes ``active``),
         as ``mi.Scene.skip_area_emitters`` does for ``path``'s ``hide_emitters``."""
         def on_emitter(si):
-            return si.is_valid() & (si.emitter(scene) != None)  # noqa: E711 (a vectorised test)
+            return si.is_valid() & (calls.emitter(si) != None)  # noqa: E711 (a vectorised test)
 
         def cond(ray, si, active):
             return active & on_emitter(si)
@@ -133,6 +133,7 @@ class SDFPath(warp.WarpedRBIntegrator):
         area_lights = any(mi.has_flag(e.flags(), mi.EmitterFlags.Surface)
                           for e in scene.emitters())
         bsdf_ctx = mi.BSDFContext()
+        calls = dispatch.SceneCalls(scene)   # outside the loop: it reads back registry ids
 
         # With ``warp`` the differential phases get the primary ray attached (reparameterised
         # by mitsdf.warp): its first intersection follows the warp; all else is detached.
@@ -168,14 +169,14 @@ class SDFPath(warp.WarpedRBIntegrator):
                 # The skip is traced detached: a hit behind a hidden emitter has no geometry
                 # derivative.
                 # Only the lanes that met an emitter lose their attachment.
-                skip = (depth == 0) & si.is_valid() & (si.emitter(scene) != None)  # noqa: E711
-                si = dr.select(skip, self.skip_area_emitters(scene, ray, dr.detach(si),
+                skip = (depth == 0) & si.is_valid() & (calls.emitter(si) != None)  # noqa: E711
+                si = dr.select(skip, self.skip_area_emitters(scene, calls, ray, dr.detach(si),
                                                              active & skip), si)
                 active_next &= ~((depth == 0) & ~si.is_valid())   # the environment, hidden
-            bsdf = si.bsdf(ray)
+            bsdf = calls.bsdf(si)
 
             # ---------------- emission found by the BSDF sample (or the camera) -------------
-            ds = mi.DirectionSample3f(scene, si=si, ref=si_prev)
+            ds = calls.direction_sample(si, si_prev)
             mis = mis_weight(bsdf_pdf_prev,
                              scene.pdf_emitter_direction(si_prev, ds, ~bsdf_delta_prev))
             with dr.resume_grad(when=not primal):
@@ -203,7 +204,7 @@ class SDFPath(warp.WarpedRBIntegrator):
                         ray_em.maxt = dr.largest(ray_em.maxt)
                         # Emitters are native shapes, and nothing lies between: native query.
                         si_em = scene.ray_intersect(ray_em, textured)
-                        ds_diff = dr.select(textured, mi.DirectionSample3f(scene, si_em, si),
+                        ds_diff = dr.select(textured, calls.direction_sample(si_em, si),
                                             ds_diff)
                     else:
                         textured = mi.Bool(False)

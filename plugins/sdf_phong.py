@@ -52,7 +52,7 @@ differentiated as in ``sdf_path``; shadow edges are not (the shadow's value is d
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import query, warp
+from mitsdf import dispatch, query, warp
 from mitsdf.props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS, ConstantColor, ParameterError,
                           check_value, fail, read_bool, read_float, read_int, read_rgb,
                           read_string, read_tracer_settings, reject_unknown)
@@ -156,7 +156,7 @@ class SDFPhong(warp.WarpedRBIntegrator):
         attached: ``warp``)."""
         si, steps = query.intersect_with_stats(scene, ray, active, self.settings)
         hit = si.is_valid()
-        bsdf = si.bsdf(ray)
+        bsdf = dispatch.SceneCalls(scene).bsdf(si)
         ctx = mi.BSDFContext()
         L = self._ambient.eval(si.wavelengths) * bsdf.eval_diffuse_reflectance(si, hit)
         for emitter in scene.emitters():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import mitsdf
-from mitsdf import query
+from mitsdf import dispatch, query
 from mitsdf_studies.reference import box_t, rays_at, sphere_clear, sphere_t
 
 T = mi.ScalarTransform4f
@@ -138,7 +138,11 @@ def test03_kernel_size_does_not_depend_on_the_count(per_shape):
     history = dr.flag(dr.JitFlag.KernelHistory)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
-        sizes = [main_kernels(grid_render(n))[0]["operation_count"] for n in (16, 48)]
+        # Within each regime of mitsdf.dispatch (a dr.switch over the scene's BSDFs up to
+        # SWITCH_MAX of them, Mitsuba's calls above): each shape has a BSDF of its own here.
+        counts = (dispatch.SWITCH_MAX // 2, dispatch.SWITCH_MAX, dispatch.SWITCH_MAX + 8,
+                  3 * dispatch.SWITCH_MAX)
+        sizes = [main_kernels(grid_render(n))[0]["operation_count"] for n in counts]
         # Edits compile nothing (after the second render: see mitsdf.shape_table).
         scene = grid_render(16)
         main_kernels(scene)
@@ -149,7 +153,7 @@ def test03_kernel_size_does_not_depend_on_the_count(per_shape):
         edited = main_kernels(scene)
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, history)
-    assert sizes[0] == sizes[1]
+    assert sizes[0] == sizes[1] and sizes[2] == sizes[3]
     assert [k["hash"] for k in edited] == [k["hash"] for k in warm]
     assert all(k["cache_hit"] for k in edited)
 

@@ -1,0 +1,145 @@
+"""The BSDF and emitter at an interaction, looked up among the scene's own only.
+
+``si.bsdf()``, ``si.emitter(scene)`` and the methods of the ``mi.BSDFPtr`` that ``si.bsdf()``
+returns are Dr.Jit symbolic calls: each render traces the called method of every BSDF, and the
+getter of every shape, alive in the process, other scenes' included. Measured at 8x8 beside a
+loaded 256-sphere scene: a one-sphere ``sdf_phong`` frame went from 1.4 to 5.5 ms, an
+``sdf_path`` frame from 3.3 to 25 ms. ``SceneCalls(scene)`` answers from tables of the scene's
+shapes instead, indexed per lane by the registry id of the lane's shape:
+
+- ``bsdf(si)``: a ``SceneBSDF`` up to ``SWITCH_MAX`` BSDFs, else ``si.bsdf()``. Up to
+  ``INLINE_MAX`` its methods call each BSDF on the lanes of its shapes and select (one BSDF:
+  plain calls, no table): the cheapest to trace, but each lane evaluates them all, which made
+  ``sdf_path`` frames of 5 or 6 BSDFs 5-8% slower. Above, a ``dr.switch`` over them: one
+  BSDF per lane, as Mitsuba's calls, but it traces each about 5x slower than they do (8.3
+  against 1.7 ms for 257 BSDFs), so a scene of very many BSDFs is left to Mitsuba's calls and
+  still pays for the other scenes' BSDFs.
+- ``emitter(si)`` and ``direction_sample(si, ref)``: ``si.emitter(scene)`` and
+  ``mi.DirectionSample3f(scene, si, ref)``, the emitter gathered from a table.
+
+Scenes with instances (or no shapes) get Mitsuba's own calls: a shapegroup's shapes, which its hits name, are
+out of Python's reach in Mitsuba 3.9.1. The tables are data, not literals: a reloaded scene of
+the same kinds compiles nothing. Lanes with no shape get zeros (null), as from Mitsuba's calls.
+Calls of the emitters themselves (``scene.sample_emitter_direction``, ...) are Mitsuba's.
+"""
+
+import drjit as dr
+import mitsuba as mi
+
+# Up to INLINE_MAX BSDFs inlined, up to SWITCH_MAX a dr.switch, more Mitsuba's calls.
+INLINE_MAX = 3
+SWITCH_MAX = 16
+
+# The BSDF methods mitsdf's integrators call, with the number of arguments before ``active``.
+_ARGUMENTS = {"eval": 3, "pdf": 3, "eval_pdf": 3, "sample": 4, "eval_diffuse_reflectance": 1,
+              "eval_null_transmission": 1}
+
+
+class SceneCalls:
+    """Lookups of ``scene``'s BSDFs and emitters (see the module docstring). Made outside
+    symbolic loops: it reads registry ids back from the device."""
+
+    def __init__(self, scene):
+        shapes = scene.shapes()
+        self._scene = scene
+        self._environment = scene.environment()
+        # No shapes: nothing to tabulate, every lane a miss (Mitsuba's calls of no instance).
+        self._native = not shapes or any(s.class_name() == "Instance" for s in shapes)
+        if self._native:
+            return
+        ids = _registry_ids(mi.ShapePtr(shapes))
+        owned = [s.bsdf() for s in shapes]
+        keys = _registry_ids(mi.BSDFPtr(owned))
+        slot_of, self._bsdfs = {}, []
+        for b, key in zip(owned, keys):
+            if key not in slot_of:
+                slot_of[key] = len(self._bsdfs)
+                self._bsdfs.append(b)
+        slots, emitter_slots, emitters = [0] * (max(ids) + 1), [0] * (max(ids) + 1), []
+        for s, sid, key in zip(shapes, ids, keys):
+            slots[sid] = slot_of[key]
+            if s.emitter() is not None:
+                emitters.append(s.emitter())
+                emitter_slots[sid] = len(emitters)   # 0: none
+        self._slots = mi.UInt32(slots) if 1 < len(self._bsdfs) <= SWITCH_MAX else None
+        self._emitter_slots = mi.UInt32(emitter_slots) if emitters else None
+        self._emitters = mi.EmitterPtr(emitters) if emitters else None
+
+    def bsdf(self, si):
+        """``si.bsdf()``."""
+        if self._native or len(self._bsdfs) > SWITCH_MAX:
+            return si.bsdf()
+        return SceneBSDF(self._bsdfs, self._slots, si.shape)
+
+    def emitter(self, si, active=True):
+        """``si.emitter(scene, active)``: the hit shape's emitter, else the environment."""
+        if self._native:
+            return si.emitter(self._scene, active)
+        active = mi.Bool(active)
+        em = dr.zeros(mi.EmitterPtr, dr.width(si))
+        if self._emitters is not None:
+            slot = dr.gather(mi.UInt32, self._emitter_slots,
+                             dr.reinterpret_array(mi.UInt32, si.shape), active & si.is_valid())
+            em = dr.gather(mi.EmitterPtr, self._emitters, slot - 1, active & (slot > 0))
+        if self._environment is not None:
+            env = dr.select(active, mi.EmitterPtr(self._environment), dr.zeros(mi.EmitterPtr))
+            em = dr.select(si.is_valid(), em, env)
+        return em
+
+    def direction_sample(self, si, ref):
+        """``mi.DirectionSample3f(scene, si, ref)``."""
+        rel = si.p - ref.p
+        dist = dr.norm(rel)
+        return mi.DirectionSample3f(p=si.p, n=si.sh_frame.n, uv=si.uv, time=si.time,
+                                    pdf=mi.Float(0.0), delta=mi.Bool(False),
+                                    d=dr.select(si.is_valid(), rel / dist, -si.wi), dist=dist,
+                                    emitter=self.emitter(si))
+
+
+def _registry_ids(pointers):
+    """Registry ids of a list of Mitsuba objects (one kernel for the whole list)."""
+    return dr.reinterpret_array(mi.UInt32, pointers).numpy().tolist()
+
+
+class SceneBSDF:
+    """A lane-wise BSDF over the scene's BSDFs, with ``mi.BSDFPtr``'s methods and meaning:
+    ``slots[registry id of the lane's shape]`` is the index of the lane's BSDF (``slots``
+    None: one BSDF, no table)."""
+
+    def __init__(self, bsdfs, slots, shape):
+        self._bsdfs = bsdfs
+        self._valid = shape != None   # noqa: E711 (a vectorised test)
+        self._slot = None if slots is None else dr.gather(
+            mi.UInt32, slots, dr.reinterpret_array(mi.UInt32, shape), self._valid)
+
+    def flags(self):
+        if self._slot is None:
+            return dr.select(self._valid, mi.UInt32(int(self._bsdfs[0].flags())), 0)
+        table = mi.UInt32([int(b.flags()) for b in self._bsdfs])
+        return dr.gather(mi.UInt32, table, self._slot, self._valid)
+
+    def __getattr__(self, name):
+        if name not in _ARGUMENTS:
+            raise AttributeError(f"mitsdf.dispatch.SceneBSDF has no method {name!r}")
+        n = _ARGUMENTS[name]
+        targets = [getattr(b, name) for b in self._bsdfs]
+
+        def call(*args, active=True):
+            if len(args) > n:
+                args, active = args[:n], args[n]
+            on = self._valid & mi.Bool(active)
+            if len(self._bsdfs) > INLINE_MAX:
+                return dr.switch(self._slot, targets, *args, on, label=f"mitsdf.{name}")
+            out = None
+            for i, target in enumerate(targets):
+                mine = on if self._slot is None else on & (self._slot == i)
+                value = target(*args, mine)
+                out = value if out is None else dr.select(mine, value, out)
+            return dr.select(on, out, _zeros_like(out))
+        return call
+
+
+def _zeros_like(value):
+    if isinstance(value, tuple):
+        return tuple(_zeros_like(v) for v in value)
+    return dr.zeros(type(value), dr.width(value))

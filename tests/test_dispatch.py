@@ -1,0 +1,173 @@
+"""mitsdf.dispatch: the scene's BSDFs and emitters looked up from its own tables give what
+Mitsuba's calls give (``si.bsdf()``, ``si.emitter(scene)``, ``mi.DirectionSample3f``), and a
+render traces no BSDF of another scene."""
+
+import numpy as np
+import pytest
+
+import drjit as dr
+import mitsuba as mi
+
+from mitsdf import dispatch
+
+T = mi.ScalarTransform4f
+
+
+def _rgb(v):
+    return {"type": "rgb", "value": v}
+
+
+def _scene(n_bsdfs, environment=True):
+    """SDF and native shapes, an area light on a native one; ``n_bsdfs`` distinct BSDFs."""
+    assert n_bsdfs >= 1
+    def kind(i):   # distinct for every i (Mitsuba's loader merges identical objects)
+        g = 0.02 * i
+        return [{"type": "diffuse", "reflectance": _rgb([0.2, 0.4, g])},
+                {"type": "phong", "diffuse_reflectance": _rgb([0.5, 0.3, g])},
+                {"type": "roughconductor", "alpha": 0.3 + g},
+                {"type": "conductor", "specular_reflectance": _rgb([0.9, 0.9, 0.5 + g])},
+                {"type": "plastic", "diffuse_reflectance": _rgb([0.5, g, 0.5])}][i % 5]
+    d = {"type": "scene"}
+    if environment:
+        d["env"] = {"type": "constant", "radiance": _rgb([0.3, 0.2, 0.1])}
+    shared = {"type": "diffuse", "reflectance": _rgb([0.7, 0.7, 0.7]), "id": "shared"}
+    d["shared"] = shared
+    for i in range(max(n_bsdfs, 3)):   # the others and the lamp share one
+        bsdf = kind(i) if i < n_bsdfs - 1 else {"type": "ref", "id": "shared"}
+        d[f"s{i}"] = {"type": "sdf_sphere" if i % 2 else "sphere", "center": [3.0 * i, 0, 0],
+                      "bsdf": bsdf}
+    d["lamp"] = {"type": "rectangle", "to_world": T().translate([0, 5, 0]),
+                 "bsdf": {"type": "ref", "id": "shared"},
+                 "emitter": {"type": "area", "radiance": _rgb([4, 4, 4])}}
+    return mi.load_dict(d)
+
+
+def _interactions(scene, n=64, seed=3):
+    """Interactions on random shapes of ``scene`` (every fourth lane a miss), random frames."""
+    rng = np.random.default_rng(seed)
+    shapes = scene.shapes()
+    pick = rng.integers(0, len(shapes), n)
+    miss = np.arange(n) % 4 == 3
+    si = dr.zeros(mi.SurfaceInteraction3f, n)
+    si.shape = dr.gather(mi.ShapePtr, mi.ShapePtr(shapes), mi.UInt32(pick), mi.Bool(~miss))
+    si.t = mi.Float(np.where(miss, np.inf, rng.uniform(1, 5, n)))
+    si.p = mi.Point3f(*rng.normal(size=(3, n)))
+    n_world = dr.normalize(mi.Vector3f(*rng.normal(size=(3, n))))
+    si.n = n_world
+    si.sh_frame = mi.Frame3f(n_world)
+    si.uv = mi.Point2f(*rng.uniform(size=(2, n)))
+    wi = rng.normal(size=(3, n))
+    wi[2] = np.abs(wi[2])
+    si.wi = dr.normalize(mi.Vector3f(*wi))
+    return si, mi.Vector3f(dr.normalize(mi.Vector3f(*np.abs(rng.normal(size=(3, n))))))
+
+
+def _same(a, b):
+    if isinstance(a, tuple):
+        for x, y in zip(a, b):
+            _same(x, y)
+        return
+    for field in getattr(a, "DRJIT_STRUCT", {}) or ():
+        _same(getattr(a, field), getattr(b, field))
+    if not getattr(a, "DRJIT_STRUCT", None):
+        np.testing.assert_allclose(np.array(a), np.array(b), rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize("n_bsdfs", [1, dispatch.INLINE_MAX, dispatch.INLINE_MAX + 2,
+                                     dispatch.SWITCH_MAX + 2])
+def test01_bsdf_methods_match_mitsuba(n_bsdfs):
+    scene = _scene(n_bsdfs)
+    si, wo = _interactions(scene)
+    calls = dispatch.SceneCalls(scene)
+    assert len({id(s.bsdf()) for s in scene.shapes()}) == n_bsdfs
+    ours, theirs = calls.bsdf(si), si.bsdf()
+    assert isinstance(ours, dispatch.SceneBSDF) == (n_bsdfs <= dispatch.SWITCH_MAX)
+    ctx = mi.BSDFContext()
+    active = mi.Bool(np.arange(dr.width(si)) % 5 != 1)
+    u1, u2 = mi.Float(np.linspace(0.01, 0.99, dr.width(si))), mi.Point2f(0.3, 0.7)
+    _same(ours.eval(ctx, si, wo, active), theirs.eval(ctx, si, wo, active))
+    _same(ours.eval_pdf(ctx, si, wo), theirs.eval_pdf(ctx, si, wo))
+    _same(ours.pdf(ctx, si, wo, active=active), theirs.pdf(ctx, si, wo, active))
+    _same(ours.sample(ctx, si, u1, u2, active), theirs.sample(ctx, si, u1, u2, active))
+    _same(ours.eval_diffuse_reflectance(si, active), theirs.eval_diffuse_reflectance(si, active))
+    _same(ours.flags(), theirs.flags())
+
+
+@pytest.mark.parametrize("environment", [True, False])
+def test02_emitter_and_direction_sample_match_mitsuba(environment):
+    scene = _scene(3, environment)
+    si, _ = _interactions(scene)
+    calls = dispatch.SceneCalls(scene)
+    active = mi.Bool(np.arange(dr.width(si)) % 3 != 0)
+    as_ids = lambda p: dr.reinterpret_array(mi.UInt32, p)   # noqa: E731
+    _same(as_ids(calls.emitter(si, active)), as_ids(si.emitter(scene, active)))
+    assert dr.any(calls.emitter(si) != None)   # noqa: E711 (the lamp is met)
+    ref = dr.zeros(mi.SurfaceInteraction3f, dr.width(si))
+    ref.p = mi.Point3f(0.1, -2.0, 0.3)
+    ours, theirs = calls.direction_sample(si, ref), mi.DirectionSample3f(scene, si, ref)
+    for field in ("p", "n", "uv", "time", "pdf", "delta", "d", "dist"):
+        _same(getattr(ours, field), getattr(theirs, field))
+    _same(as_ids(ours.emitter), as_ids(theirs.emitter))
+
+
+class CountingBSDF(mi.BSDF):
+    """A diffuse BSDF that counts the calls of its ``eval`` and ``sample`` (traced or not)."""
+    calls = 0
+
+    def __init__(self, props):
+        super().__init__(props)
+        self.m_flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
+        self.m_components = [self.m_flags]
+
+    def _count(self):
+        CountingBSDF.calls += 1
+
+    def eval(self, ctx, si, wo, active=True):
+        self._count()
+        return dr.select(active & (mi.Frame3f.cos_theta(wo) > 0), 0.1 * wo.z, 0.0)
+
+    def eval_pdf(self, ctx, si, wo, active=True):
+        self._count()
+        return self.eval(ctx, si, wo, active), dr.maximum(wo.z, 0.0) * dr.inv_pi
+
+    def pdf(self, ctx, si, wo, active=True):
+        return dr.maximum(wo.z, 0.0) * dr.inv_pi
+
+    def sample(self, ctx, si, sample1, sample2, active=True):
+        self._count()
+        bs = dr.zeros(mi.BSDFSample3f)
+        bs.wo = mi.warp.square_to_cosine_hemisphere(sample2)
+        bs.pdf = mi.warp.square_to_cosine_hemisphere_pdf(bs.wo)
+        bs.sampled_type = mi.UInt32(+mi.BSDFFlags.DiffuseReflection)
+        return bs, mi.Color3f(0.3)
+
+    def eval_diffuse_reflectance(self, si, active=True):
+        self._count()
+        return mi.Color3f(0.3)
+
+    def to_string(self):
+        return "CountingBSDF"
+
+
+mi.register_bsdf("mitsdf_test_counting", CountingBSDF)
+
+
+@pytest.mark.parametrize("integrator", ["sdf_phong", "sdf_path"])
+def test03_render_traces_no_other_scenes_bsdf(integrator):
+    """Fails on Mitsuba's calls: ``si.bsdf()`` traces every BSDF alive in the process."""
+    other_ball = mi.load_dict({"type": "scene", "b": {
+        "type": "sdf_sphere", "bsdf": {"type": "mitsdf_test_counting"}}})
+    scene = mi.load_dict({
+        "type": "scene", "integrator": {"type": integrator},
+        "sensor": {"type": "perspective", "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": 8, "height": 8}},
+        "ball": {"type": "sdf_sphere"}, "floor": {"type": "sdf_plane", "offset": 1.0},
+        "sun": {"type": "directional", "direction": [0, -1, -1]}})
+    CountingBSDF.calls = 0
+    dr.eval(mi.render(scene, spp=1))
+    assert CountingBSDF.calls == 0
+    # ... while that scene's own render does call it.
+    with dr.scoped_set_flag(dr.JitFlag.KernelHistory, False):
+        dr.eval(mi.render(other_ball, sensor=scene.sensors()[0], integrator=scene.integrator(),
+                          spp=1))
+    assert CountingBSDF.calls > 0
