@@ -502,6 +502,7 @@ TARGETS = [
     ("N=256 time / analytic", "<=", 2.0),
     ("N=256 growth / analytic growth (from N=1)", "<=", 1.5),
     ("1-sphere frame beside a 256-sphere scene / alone", "<=", 1.1),
+    ("1-sphere sdf_path frame beside a 256-sphere scene / alone", "<=", 1.1),
 ]
 
 
@@ -536,8 +537,11 @@ def targets(r):
 def many_values(m):
     sdf = {x["n"]: x for x in m["sdf"]}
     ana = {x["n"]: x for x in m["analytic"]}
-    o = m["other_scenes"]["sdf"]
-    out = {"1-sphere frame beside a 256-sphere scene / alone": o["beside_256_ms"] / o["alone_ms"]}
+    out = {}
+    for kind, name in (("sdf", "1-sphere frame"), ("sdf_path", "1-sphere sdf_path frame")):
+        o = m["other_scenes"].get(kind)
+        if o is not None:
+            out[f"{name} beside a 256-sphere scene / alone"] = o["beside_256_ms"] / o["alone_ms"]
     for n in (64, 256):
         if n in sdf:
             out[f"N={n} first frame s"] = sdf[n]["first_s"]

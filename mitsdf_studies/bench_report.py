@@ -184,11 +184,15 @@ def write_report(r, out):
         lines.append(f"| {a['n']} | {a['load_s']:.2f} | {a['first_s']:.2f} | {a['ms']:.1f} | "
                      f"{b['ms']:.1f} | {a['ms'] / b['ms']:.2f} |")
     lines += ["", "A 1-sphere scene's frame while a 256-sphere scene is loaded in the same process, "
-              "and after that one is deleted (Mitsuba's calls of BSDFs go through every instance "
-              "alive in the process, so its own spheres pay too):", "",
-              "| spheres | alone ms | beside ms | after delete ms |", "|---|---|---|---|"]
+              "and after that one is deleted. Mitsuba's calls of BSDFs and shapes go through every "
+              "instance alive in the process, so its own spheres pay; mitsdf's integrators look "
+              "BSDFs and emitters up among the scene's own (`mitsdf.dispatch`):", "",
+              "| spheres, integrator | alone ms | beside ms | after delete ms |",
+              "|---|---|---|---|"]
+    names = {"sdf": "SDF, sdf_phong", "sdf_path": "SDF, sdf_path",
+             "analytic": "analytic, sdf_phong"}
     for kind, o in mr["other_scenes"].items():
-        lines.append(f"| {kind} | {o['alone_ms']:.1f} | {o['beside_256_ms']:.1f} | "
+        lines.append(f"| {names.get(kind, kind)} | {o['alone_ms']:.1f} | {o['beside_256_ms']:.1f} | "
                      f"{o['after_delete_ms']:.1f} |")
     if "many.png" in (r.get("plots") or []):
         lines += ["", "![frame time against the number of shapes](many.png)"]

@@ -23,10 +23,10 @@ T = mi.ScalarTransform4f
 COUNTS = (1, 4, 16, 64, 256, 1024, 4096)
 
 
-def grid(n, sdf, res=256):
+def grid(n, sdf, res=256, integrator=None):
     """n spheres on a square grid over [-4, 4]^2, radius shrinking with the grid spacing."""
     k = int(np.ceil(np.sqrt(n)))
-    d = {"type": "scene", "integrator": {"type": "sdf_phong", "shadows": "none"},
+    d = {"type": "scene", "integrator": integrator or {"type": "sdf_phong", "shadows": "none"},
          "sensor": {"type": "perspective", "fov": 45,
                     "to_world": T().look_at([0, 6, -9], [0, 0, 0], [0, 1, 0]),
                     "film": {"type": "hdrfilm", "width": res, "height": res}},
@@ -49,9 +49,9 @@ def frame(scene):
     dr.sync_thread()
 
 
-def measure(n, sdf, runs, res=256):
+def measure(n, sdf, runs, res=256, integrator=None):
     t0 = time.perf_counter()
-    scene = mi.load_dict(grid(n, sdf, res), parallel=False)   # see run()
+    scene = mi.load_dict(grid(n, sdf, res, integrator), parallel=False)   # see run()
     load = time.perf_counter() - t0
     t0 = time.perf_counter()
     frame(scene)
@@ -62,11 +62,13 @@ def measure(n, sdf, runs, res=256):
 
 def other_scenes_cost(runs, res=256):
     """A 1-sphere scene's frame time alone, while a 256-sphere scene is loaded too, and after
-    that one is deleted; for SDF spheres and, as the reference, Mitsuba's analytic ones
-    (Mitsuba's calls of BSDFs and emitters go through every instance alive in the process)."""
+    that one is deleted; for SDF spheres through ``sdf_phong`` and ``sdf_path`` and, as the
+    reference, Mitsuba's analytic ones through ``sdf_phong`` (Mitsuba's calls of BSDFs and
+    shapes go through every instance alive in the process: ``mitsdf.dispatch``)."""
     out = {}
-    for kind, sdf in (("sdf", True), ("analytic", False)):
-        alone, one = measure(1, sdf, runs, res)
+    for kind, sdf, integrator in (("sdf", True, None), ("sdf_path", True, {"type": "sdf_path"}),
+                                  ("analytic", False, None)):
+        alone, one = measure(1, sdf, runs, res, integrator)
         many = mi.load_dict(grid(256, sdf, res), parallel=False)
         frame(many)
         beside = _median_frame(one, runs)
