@@ -26,6 +26,8 @@ Calls of the emitters themselves (``scene.sample_emitter_direction``, ...) are M
 import drjit as dr
 import mitsuba as mi
 
+from mitsdf import kernel_data
+
 # Up to INLINE_MAX BSDFs inlined, up to SWITCH_MAX a dr.switch, more Mitsuba's calls.
 INLINE_MAX = 3
 SWITCH_MAX = 16
@@ -47,9 +49,9 @@ class SceneCalls:
         self._native = not shapes or any(s.class_name() == "Instance" for s in shapes)
         if self._native:
             return
-        ids = _registry_ids(mi.ShapePtr(shapes))
+        ids = kernel_data.registry_ids(mi.ShapePtr, shapes)
         owned = [s.bsdf() for s in shapes]
-        keys = _registry_ids(mi.BSDFPtr(owned))
+        keys = kernel_data.registry_ids(mi.BSDFPtr, owned)
         slot_of, self._bsdfs = {}, []
         for b, key in zip(owned, keys):
             if key not in slot_of:
@@ -61,9 +63,8 @@ class SceneCalls:
             if s.emitter() is not None:
                 emitters.append(s.emitter())
                 emitter_slots[sid] = len(emitters)   # 0: none
-        self._slots = mi.UInt32(slots) if 1 < len(self._bsdfs) <= SWITCH_MAX else None
-        self._emitter_slots = mi.UInt32(emitter_slots) if emitters else None
-        self._emitters = mi.EmitterPtr(emitters) if emitters else None
+        self._slots = slots if 1 < len(self._bsdfs) <= SWITCH_MAX else None
+        self._emitter_slots, self._emitters = emitter_slots, emitters
 
     def bsdf(self, si):
         """``si.bsdf()``."""
@@ -77,10 +78,11 @@ class SceneCalls:
             return si.emitter(self._scene, active)
         active = mi.Bool(active)
         em = dr.zeros(mi.EmitterPtr, dr.width(si))
-        if self._emitters is not None:
-            slot = dr.gather(mi.UInt32, self._emitter_slots,
-                             dr.reinterpret_array(mi.UInt32, si.shape), active & si.is_valid())
-            em = dr.gather(mi.EmitterPtr, self._emitters, slot - 1, active & (slot > 0))
+        if self._emitters:
+            slot = kernel_data.gather(mi.UInt32, self._emitter_slots,
+                                      dr.reinterpret_array(mi.UInt32, si.shape),
+                                      active & si.is_valid())
+            em = kernel_data.gather(mi.EmitterPtr, self._emitters, slot - 1, active & (slot > 0))
         if self._environment is not None:
             env = dr.select(active, mi.EmitterPtr(self._environment), dr.zeros(mi.EmitterPtr))
             em = dr.select(si.is_valid(), em, env)
@@ -96,11 +98,6 @@ class SceneCalls:
                                     emitter=self.emitter(si))
 
 
-def _registry_ids(pointers):
-    """Registry ids of a list of Mitsuba objects (one kernel for the whole list)."""
-    return dr.reinterpret_array(mi.UInt32, pointers).numpy().tolist()
-
-
 class SceneBSDF:
     """A lane-wise BSDF over the scene's BSDFs, with ``mi.BSDFPtr``'s methods and meaning:
     ``slots[registry id of the lane's shape]`` is the index of the lane's BSDF (``slots``
@@ -109,14 +106,14 @@ class SceneBSDF:
     def __init__(self, bsdfs, slots, shape):
         self._bsdfs = bsdfs
         self._valid = shape != None   # noqa: E711 (a vectorised test)
-        self._slot = None if slots is None else dr.gather(
+        self._slot = None if slots is None else kernel_data.gather(
             mi.UInt32, slots, dr.reinterpret_array(mi.UInt32, shape), self._valid)
 
     def flags(self):
         if self._slot is None:
             return dr.select(self._valid, mi.UInt32(int(self._bsdfs[0].flags())), 0)
-        table = mi.UInt32([int(b.flags()) for b in self._bsdfs])
-        return dr.gather(mi.UInt32, table, self._slot, self._valid)
+        return kernel_data.gather(mi.UInt32, [int(b.flags()) for b in self._bsdfs], self._slot,
+                                  self._valid)
 
     def __getattr__(self, name):
         if name not in _ARGUMENTS:

@@ -24,3 +24,26 @@ def opaque_values(spec):
             value = dr.opaque(kind, value)
         out[name] = value
     return out
+
+
+def gather(kind, values, index, active=True):
+    """``dr.gather(kind, kind(values), index, active)``: ``values`` a list of Python values (or
+    Mitsuba objects, for a pointer type). A frozen function (``dr.freeze``) cannot record a
+    copy of a list from the host: while one is recorded, the lookup is a chain of selects of
+    opaque values instead (the zeros skipped), which symbolic loops accept too."""
+    if not dr.flag(dr.JitFlag.FreezingScope):
+        return dr.gather(kind, kind(values), index, active)
+    out = dr.zeros(kind)
+    for k, v in enumerate(values):
+        if v is not None and not (isinstance(v, int) and v == 0):
+            out = dr.select(index == k, dr.opaque(kind, v), out)
+    return dr.select(active, out, dr.zeros(kind))
+
+
+def registry_ids(pointer_type, objects):
+    """The Dr.Jit registry ids of Mitsuba objects: one read-back for the whole list, or,
+    while a frozen function is recorded (which cannot read an array back), each object's
+    pointer literal read in turn."""
+    if dr.flag(dr.JitFlag.FreezingScope):
+        return [int(dr.reinterpret_array(mi.UInt32, pointer_type(o))[0]) for o in objects]
+    return dr.reinterpret_array(mi.UInt32, pointer_type(objects)).numpy().tolist()

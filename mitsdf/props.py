@@ -5,7 +5,7 @@ user can act on. Nothing is clamped: a value out of range is refused.
 """
 
 import math
-from dataclasses import fields
+from dataclasses import dataclass, fields
 
 import drjit as dr
 import mitsuba as mi
@@ -101,14 +101,21 @@ def eval_d65(wavelengths):
     return d65().eval(si)
 
 
+@dataclass(init=False, eq=False)
 class ConstantColor:
     """A constant rgb colour (3 floats) as the active variant's spectrum, upsampled as Mitsuba's
     ``srgb`` texture (``emissive=False``) or ``d65`` spectrum with a ``color`` (``emissive=True``)
-    would. Its values are opaque: a new colour of the same kind gives the same kernel."""
+    would. Its values are opaque: a new colour of the same kind gives the same kernel. A
+    dataclass, so that Dr.Jit's traversal (``dr.freeze``) finds its values in the objects that
+    hold it."""
+    value: object
+    scale: object
+    emissive: bool
 
     def __init__(self, rgb, emissive):
         rgb = [float(c) for c in rgb]
         self.emissive = emissive
+        self.scale = None
         if mi.is_spectral:
             # The sRGB model needs a reflectance in [0, 1]: as the d65 spectrum does, an emission
             # is fetched at half its largest component and scaled back.

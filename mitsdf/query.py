@@ -23,7 +23,7 @@ import weakref
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import shape_trace
+from mitsdf import kernel_data, shape_trace
 from mitsdf.broad_phase import BroadPhase
 from mitsdf.shape_record import ShapeRecord, attached, has_gradients
 from mitsdf.shape_table import ShapeTable
@@ -76,6 +76,11 @@ def broad_phase(shapes):
     """The scene's ``BroadPhase``, or None where its shapes are few. An edit of a shape is
     followed in place (the same arrays and proxy scene: nothing compiles again). The cache
     holds weak references: it keeps no deleted scene's shapes alive."""
+    if dr.flag(dr.JitFlag.FreezingScope):
+        # A frozen render (dr.freeze) reads only what its inputs reach, and this cache is not
+        # one: it traces each shape instead (a kernel that grows with N, replayed). Nor is
+        # the cache pruned: objects freed while a frozen function records abort Dr.Jit.
+        return None
     # A deleted scene's broad phase goes at once: its proxy scene's shapes (each with a BSDF
     # that Mitsuba's calls of BSDFs dispatch over) would slow every render in the process.
     _broad_phases[:] = [(refs, bp) for refs, bp in _broad_phases
@@ -179,7 +184,7 @@ def _count(shapes, bp):
 def _pointers(shapes, index, active):
     # Gathered from an array rather than written as literals: a pointer literal would make
     # every load of the same scene compile a kernel of its own.
-    return dr.gather(mi.ShapePtr, mi.ShapePtr(shapes), index, active)
+    return kernel_data.gather(mi.ShapePtr, shapes, index, active)
 
 
 def ray_intersect_preliminary(scene, ray, active=True, settings=None, **tracer_settings):

@@ -1,0 +1,68 @@
+"""``dr.freeze`` of a render: a replay equals a fresh render, edits of parameters included,
+and a steady scene replays without recording again (README: "Frozen renders")."""
+
+import numpy as np
+import pytest
+
+import drjit as dr
+import mitsuba as mi
+
+from mitsdf import query
+
+T = mi.ScalarTransform4f
+
+
+def _rgb(v):
+    return {"type": "rgb", "value": v}
+
+
+def _scene(integrator, shapes):
+    d = {"type": "scene", "integrator": integrator,
+         "sensor": {"type": "perspective", "to_world": T().look_at([0, 2, 6], [0, 0, 0], [0, 1, 0]),
+                    "film": {"type": "hdrfilm", "width": 16, "height": 16}},
+         "sun": {"type": "directional", "direction": [0.3, -1, -0.5]},
+         "sky": {"type": "constant", "radiance": _rgb([0.2, 0.3, 0.4])}}
+    d.update(shapes)
+    return mi.load_dict(d)
+
+
+SHAPES = {
+    "one sphere": {"ball": {"type": "sdf_sphere", "radius": 0.8,
+                            "bsdf": {"type": "phong", "diffuse_reflectance": _rgb([0.6, 0.3, 0.2])}}},
+    "mixed": {"ball": {"type": "sdf_sphere", "radius": 0.8},
+              "box": {"type": "sdf_box", "center": [1.8, 0, 0], "half_extents": [0.5, 0.5, 0.5],
+                      "bsdf": {"type": "roughconductor"}},
+              "native": {"type": "sphere", "center": [-1.8, 0, 0], "radius": 0.6,
+                         "bsdf": {"type": "diffuse", "reflectance": _rgb([0.2, 0.7, 0.3])}},
+              "floor": {"type": "sdf_plane", "offset": -1.0,
+                        "bsdf": {"type": "phong", "diffuse_reflectance": _rgb([0.5, 0.5, 0.5])}}},
+    # Enough shapes for the broad phase outside the recording (not inside: see query).
+    "grid": {f"s{i}": {"type": "sdf_sphere", "center": [i % 4 - 1.5, 0, i // 4 - 1.0],
+                       "radius": 0.3} for i in range(query.BROAD_PHASE_MIN + 4)},
+}
+INTEGRATORS = {"sdf_phong": {"type": "sdf_phong", "shadows": "soft", "ambient": 0.1,
+                             "fog_density": 0.05},
+               "sdf_path": {"type": "sdf_path", "max_depth": 3}}
+
+
+@pytest.mark.parametrize("shapes", SHAPES)
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test01_frozen_render_replays_the_render(integrator, shapes):
+    scene = _scene(INTEGRATORS[integrator], SHAPES[shapes])
+    frozen = dr.freeze(lambda scene, seed: mi.render(scene, spp=2, seed=seed))
+
+    def check(seed):
+        np.testing.assert_allclose(np.array(frozen(scene, mi.UInt32(seed))),
+                                   np.array(mi.render(scene, spp=2, seed=seed)), atol=2e-6)
+    for seed in (1, 2, 3):
+        check(seed)
+    recorded = frozen.n_recordings
+    check(4)
+    assert frozen.n_recordings == recorded   # replayed, not recorded again
+    # An edit of a shape's parameter reaches the replay (recorded again where it must be).
+    params = mi.traverse(scene)
+    key = next(k for k in params.keys() if k.endswith(".radius"))
+    params[key] = 0.5
+    params.update()
+    check(5)
+    check(6)
