@@ -25,7 +25,7 @@ import numpy as np
 
 import mitsdf
 from mitsdf.tracer import PRESETS, TracerSettings
-from mitsdf_studies import many, warp_trade
+from mitsdf_studies import frozen, many, warp_trade
 from mitsdf_studies.bench_report import write_report
 from mitsdf_studies.rays import hits_and_steps
 from mitsdf_studies.reference import plane_t, sphere_clear, sphere_t
@@ -313,6 +313,7 @@ def run(out, tiny=False):
                                      progress=progress)
     results["many"] = many.run((1, 16) if tiny else many.COUNTS, runs=runs,
                                res=64 if tiny else 256, progress=progress)
+    results["frozen"] = frozen.run(runs, tiny)
     progress("peers")
 
     # ---- threads, and where the full scene's time goes

@@ -196,6 +196,9 @@ def write_report(r, out):
                      f"{o['after_delete_ms']:.1f} |")
     if "many.png" in (r.get("plots") or []):
         lines += ["", "![frame time against the number of shapes](many.png)"]
+    if r.get("frozen"):
+        from mitsdf_studies.frozen import report
+        lines += report(r["frozen"])
     c = r["compile"]
     lines += ["", "## Compilation", "",
               f"First frame of the full scene: {c['first_frame_ms'] / 1e3:.2f} s including tracing "
