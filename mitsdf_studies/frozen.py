@@ -9,10 +9,10 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf.tracer import TracerSettings
-from mitsdf_studies import bench, many
 
 
 def _cases(tiny):
+    from mitsdf_studies import bench, many   # after a variant is set (they read mi.* types)
     full = (128, 72) if tiny else (1280, 720)
     yield "1 sphere, sdf_phong, 8x8", mi.load_dict(many.grid(1, True, 8), parallel=False), None
     yield ("1 sphere, sdf_path, 8x8",
@@ -23,6 +23,7 @@ def _cases(tiny):
 
 
 def run(runs=7, tiny=False):
+    from mitsdf_studies.bench import timed
     rows = []
     for name, scene, integ in _cases(tiny):
         integ = integ or scene.integrator()
@@ -42,8 +43,8 @@ def run(runs=7, tiny=False):
             dr.eval(frozen(scene, integ, mi.UInt32(seed[0])))
             dr.sync_thread()
         replay()   # the first two calls record (the second makes the seed opaque)
-        rows.append({"case": name, "plain_ms": bench.timed(plain, runs),
-                     "frozen_ms": bench.timed(replay, runs),
+        rows.append({"case": name, "plain_ms": timed(plain, runs),
+                     "frozen_ms": timed(replay, runs),
                      "recordings": frozen.n_recordings})
     return rows
 
@@ -61,6 +62,7 @@ def report(rows):
 
 
 if __name__ == "__main__":
+    import mitsdf
     mi.set_variant("llvm_ad_rgb")
-    import mitsdf  # noqa: F401  (registers the plugins)
+    mitsdf.register()
     print("\n".join(report(run())))
