@@ -66,3 +66,31 @@ def test01_frozen_render_replays_the_render(integrator, shapes):
     params.update()
     check(5)
     check(6)
+
+
+@pytest.mark.parametrize("warp", [False, True], ids=["interior", "warp"])
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test02_frozen_gradient_render_replays_the_gradient(integrator, warp):
+    """Reverse mode through a frozen render, the silhouette warp included: the replay's
+    gradient is the fresh one's."""
+    scene = _scene({**INTEGRATORS[integrator], "warp": warp}, SHAPES["mixed"])
+    params = mi.traverse(scene)
+
+    def loss(scene, params, seed):
+        dr.backward(dr.mean(mi.render(scene, params, spp=2, seed=seed), axis=None))
+
+    frozen = dr.freeze(loss)
+
+    def gradient(fn, seed):
+        dr.enable_grad(params["ball.radius"])
+        params.update()
+        fn(scene, params, seed)
+        g = float(dr.ravel(dr.grad(params["ball.radius"]))[0])
+        dr.disable_grad(params["ball.radius"])
+        params.update()
+        return g
+    for seed in (1, 2, 3, 4):
+        fresh, replayed = gradient(loss, seed), gradient(frozen, mi.UInt32(seed))
+        assert fresh != 0.0
+        assert replayed == pytest.approx(fresh, rel=1e-4)
+    assert frozen.n_recordings <= 3   # the later calls replay
