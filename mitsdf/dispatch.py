@@ -1,8 +1,8 @@
-"""The BSDF and emitter at an interaction, looked up among the scene's own only.
+"""The BSDF, emitter and surface interaction of a hit, looked up among the scene's own only.
 
-``si.bsdf()``, ``si.emitter(scene)`` and the methods of the ``mi.BSDFPtr`` that ``si.bsdf()``
-returns are Dr.Jit symbolic calls: each render traces the called method of every BSDF, and the
-getter of every shape, alive in the process, other scenes' included. Measured at 8x8 beside a
+``si.bsdf()``, ``si.emitter(scene)``, ``pi.compute_surface_interaction`` and the methods of the
+``mi.BSDFPtr`` that ``si.bsdf()`` returns are Dr.Jit symbolic calls: each render traces the
+called method of every BSDF, and of every shape, alive in the process, other scenes' included. Measured at 8x8 beside a
 loaded 256-sphere scene: a one-sphere ``sdf_phong`` frame went from 1.4 to 5.5 ms, an
 ``sdf_path`` frame from 3.3 to 25 ms. ``SceneCalls(scene)`` answers from tables of the scene's
 shapes instead, indexed per lane by the registry id of the lane's shape:
@@ -16,6 +16,9 @@ shapes instead, indexed per lane by the registry id of the lane's shape:
   still pays for the other scenes' BSDFs.
 - ``emitter(si)`` and ``direction_sample(si, ref)``: ``si.emitter(scene)`` and
   ``mi.DirectionSample3f(scene, si, ref)``, the emitter gathered from a table.
+- ``surface_interaction(pi, ray, ...)``: ``pi.compute_surface_interaction`` for hits of the
+  scene's native shapes, dispatched as ``bsdf`` (a 1-sphere frame on a native floor took 1.2
+  ms alone and 33.5 ms beside the 256-sphere scene, 8x8; now 1.9).
 
 Scenes with instances (or no shapes) get Mitsuba's own calls: a shapegroup's shapes, which its hits name, are
 out of Python's reach in Mitsuba 3.9.1. The tables are data, not literals: a reloaded scene of
@@ -27,6 +30,7 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf import kernel_data
+from mitsdf.shape_record import ShapeRecord
 
 # Up to INLINE_MAX BSDFs inlined, up to SWITCH_MAX a dr.switch, more Mitsuba's calls.
 INLINE_MAX = 3
@@ -58,13 +62,18 @@ class SceneCalls:
                 slot_of[key] = len(self._bsdfs)
                 self._bsdfs.append(b)
         slots, emitter_slots, emitters = [0] * (max(ids) + 1), [0] * (max(ids) + 1), []
+        native_slots, self._natives = [0] * (max(ids) + 1), []
         for s, sid, key in zip(shapes, ids, keys):
             slots[sid] = slot_of[key]
             if s.emitter() is not None:
                 emitters.append(s.emitter())
                 emitter_slots[sid] = len(emitters)   # 0: none
+            if not isinstance(getattr(s, "record", None), ShapeRecord):
+                self._natives.append(s)
+                native_slots[sid] = len(self._natives)   # 0: an SDF shape
         self._slots = slots if 1 < len(self._bsdfs) <= SWITCH_MAX else None
         self._emitter_slots, self._emitters = emitter_slots, emitters
+        self._native_slots = native_slots
 
     def bsdf(self, si):
         """``si.bsdf()``."""
@@ -87,6 +96,31 @@ class SceneCalls:
             env = dr.select(active, mi.EmitterPtr(self._environment), dr.zeros(mi.EmitterPtr))
             em = dr.select(si.is_valid(), em, env)
         return em
+
+    def surface_interaction(self, pi, ray, ray_flags=mi.RayFlags.All, active=True):
+        """``pi.compute_surface_interaction(ray, ray_flags, active)`` for hits of the scene's
+        native shapes: each shape's own ``compute_surface_interaction`` on its lanes, then
+        what Mitsuba's ``finalize_surface_interaction`` does."""
+        if self._native or not self._natives or len(self._natives) > SWITCH_MAX:
+            return pi.compute_surface_interaction(ray, ray_flags, active)
+        active = mi.Bool(active) & pi.is_valid()
+        slot = kernel_data.gather(mi.UInt32, self._native_slots,
+                                  dr.reinterpret_array(mi.UInt32, pi.shape), active)
+        active &= slot > 0
+        si = _dispatch([s.compute_surface_interaction for s in self._natives], slot - 1,
+                       (ray, pi, ray_flags), active)
+        si.t = dr.select(active, si.t, dr.inf)
+        si.shape = dr.select(active, si.shape, dr.zeros(mi.ShapePtr))
+        si.instance = dr.select(active, si.instance, dr.zeros(mi.ShapePtr))
+        si.time, si.wavelengths = ray.time, ray.wavelengths
+        if mi.has_flag(ray_flags, mi.RayFlags.ShadingFrame):
+            n, dp_du = si.sh_frame.n, si.dp_du
+            s = dr.normalize(dr.fma(n, -dr.dot(n, dp_du), dp_du))
+            si.sh_frame.s = dr.select(dr.all(dp_du == 0.0), mi.coordinate_system(n)[0], s)
+            si.sh_frame.t = dr.cross(n, si.sh_frame.s)
+        si.wi = dr.select(active, si.to_local(-ray.d), -ray.d)
+        si.duv_dx = si.duv_dy = dr.zeros(mi.Point2f)
+        return si
 
     def direction_sample(self, si, ref):
         """``mi.DirectionSample3f(scene, si, ref)``."""
@@ -124,16 +158,21 @@ class SceneBSDF:
         def call(*args, active=True):
             if len(args) > n:
                 args, active = args[:n], args[n]
-            on = self._valid & mi.Bool(active)
-            if len(self._bsdfs) > INLINE_MAX:
-                return dr.switch(self._slot, targets, *args, on, label=f"mitsdf.{name}")
-            out = None
-            for i, target in enumerate(targets):
-                mine = on if self._slot is None else on & (self._slot == i)
-                value = target(*args, mine)
-                out = value if out is None else dr.select(mine, value, out)
-            return dr.select(on, out, _zeros_like(out))
+            return _dispatch(targets, self._slot, args, self._valid & mi.Bool(active))
         return call
+
+
+def _dispatch(targets, index, args, on):
+    """``targets[index](*args, mine)`` per lane where ``on`` (zeros elsewhere): inlined up to
+    ``INLINE_MAX`` targets (``index`` None: one target), else a ``dr.switch``."""
+    if len(targets) > INLINE_MAX:
+        return dr.switch(index, targets, *args, on, label="mitsdf.dispatch")
+    out = None
+    for i, target in enumerate(targets):
+        mine = on if index is None else on & (index == i)
+        value = target(*args, mine)
+        out = value if out is None else dr.select(mine, value, out)
+    return dr.select(on, out, _zeros_like(out))
 
 
 def _zeros_like(value):

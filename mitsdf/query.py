@@ -23,7 +23,7 @@ import weakref
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import kernel_data, shape_trace
+from mitsdf import dispatch, kernel_data, shape_trace
 from mitsdf.broad_phase import BroadPhase
 from mitsdf.shape_record import ShapeRecord, attached, has_gradients
 from mitsdf.shape_table import ShapeTable
@@ -232,7 +232,8 @@ def intersect_with_stats(scene, ray, active=True, settings=None, ray_flags=mi.Ra
     sdf = winner < _count(shapes, bp)
     if _has_native(scene, shapes):
         native = active & ~sdf & pi.is_valid()
-        si = pi.compute_surface_interaction(ray_in, ray_flags, native)
+        # Over the scene's own native shapes (Mitsuba's call traces every shape alive).
+        si = dispatch.SceneCalls(scene).surface_interaction(pi, ray_in, ray_flags, native)
         si.t = dr.select(native, si.t, dr.inf)
     else:
         si = dr.zeros(mi.SurfaceInteraction3f)

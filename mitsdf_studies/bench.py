@@ -504,6 +504,7 @@ TARGETS = [
     ("N=256 growth / analytic growth (from N=1)", "<=", 1.5),
     ("1-sphere frame beside a 256-sphere scene / alone", "<=", 1.1),
     ("1-sphere sdf_path frame beside a 256-sphere scene / alone", "<=", 1.1),
+    ("1-sphere frame on a native floor beside a 256-sphere scene / alone", "<=", 1.1),
 ]
 
 
@@ -539,7 +540,8 @@ def many_values(m):
     sdf = {x["n"]: x for x in m["sdf"]}
     ana = {x["n"]: x for x in m["analytic"]}
     out = {}
-    for kind, name in (("sdf", "1-sphere frame"), ("sdf_path", "1-sphere sdf_path frame")):
+    for kind, name in (("sdf", "1-sphere frame"), ("sdf_path", "1-sphere sdf_path frame"),
+                       ("sdf on a native floor", "1-sphere frame on a native floor")):
         o = m["other_scenes"].get(kind)
         if o is not None:
             out[f"{name} beside a 256-sphere scene / alone"] = o["beside_256_ms"] / o["alone_ms"]

@@ -190,6 +190,7 @@ def write_report(r, out):
               "| spheres, integrator | alone ms | beside ms | after delete ms |",
               "|---|---|---|---|"]
     names = {"sdf": "SDF, sdf_phong", "sdf_path": "SDF, sdf_path",
+             "sdf on a native floor": "SDF on a native rectangle, sdf_phong",
              "analytic": "analytic, sdf_phong"}
     for kind, o in mr["other_scenes"].items():
         lines.append(f"| {names.get(kind, kind)} | {o['alone_ms']:.1f} | {o['beside_256_ms']:.1f} | "

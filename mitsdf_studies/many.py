@@ -23,8 +23,9 @@ T = mi.ScalarTransform4f
 COUNTS = (1, 4, 16, 64, 256, 1024, 4096)
 
 
-def grid(n, sdf, res=256, integrator=None):
-    """n spheres on a square grid over [-4, 4]^2, radius shrinking with the grid spacing."""
+def grid(n, sdf, res=256, integrator=None, native_floor=None):
+    """n spheres on a square grid over [-4, 4]^2, radius shrinking with the grid spacing; the
+    floor an SDF plane for SDF spheres (``native_floor`` None or false), else a rectangle."""
     k = int(np.ceil(np.sqrt(n)))
     d = {"type": "scene", "integrator": integrator or {"type": "sdf_phong", "shadows": "none"},
          "sensor": {"type": "perspective", "fov": 45,
@@ -39,8 +40,9 @@ def grid(n, sdf, res=256, integrator=None):
         if sdf and i % 4 == 1:
             e.update(distort_alpha=6.0 / r, distort_beta=0.03 * r)
         d[f"s{i:04d}"] = e
-    d["floor"] = ({"type": "sdf_plane"} if sdf else
-                  {"type": "rectangle", "to_world": T().rotate([1, 0, 0], -90).scale(50)})
+    native_floor = (not sdf) if native_floor is None else native_floor
+    d["floor"] = ({"type": "rectangle", "to_world": T().rotate([1, 0, 0], -90).scale(50)}
+                  if native_floor else {"type": "sdf_plane"})
     return d
 
 
@@ -49,9 +51,9 @@ def frame(scene):
     dr.sync_thread()
 
 
-def measure(n, sdf, runs, res=256, integrator=None):
+def measure(n, sdf, runs, res=256, integrator=None, native_floor=None):
     t0 = time.perf_counter()
-    scene = mi.load_dict(grid(n, sdf, res, integrator), parallel=False)   # see run()
+    scene = mi.load_dict(grid(n, sdf, res, integrator, native_floor), parallel=False)  # run()
     load = time.perf_counter() - t0
     t0 = time.perf_counter()
     frame(scene)
@@ -62,13 +64,14 @@ def measure(n, sdf, runs, res=256, integrator=None):
 
 def other_scenes_cost(runs, res=256):
     """A 1-sphere scene's frame time alone, while a 256-sphere scene is loaded too, and after
-    that one is deleted; for SDF spheres through ``sdf_phong`` and ``sdf_path`` and, as the
-    reference, Mitsuba's analytic ones through ``sdf_phong`` (Mitsuba's calls of BSDFs and
+    that one is deleted; for SDF spheres through ``sdf_phong`` and ``sdf_path``, on an SDF or
+    a native floor, and, as the reference, Mitsuba's analytic ones through ``sdf_phong`` (Mitsuba's calls of BSDFs and
     shapes go through every instance alive in the process: ``mitsdf.dispatch``)."""
     out = {}
-    for kind, sdf, integrator in (("sdf", True, None), ("sdf_path", True, {"type": "sdf_path"}),
-                                  ("analytic", False, None)):
-        alone, one = measure(1, sdf, runs, res, integrator)
+    for kind, sdf, integrator, floor in (
+            ("sdf", True, None, False), ("sdf_path", True, {"type": "sdf_path"}, False),
+            ("sdf on a native floor", True, None, True), ("analytic", False, None, True)):
+        alone, one = measure(1, sdf, runs, res, integrator, floor)
         many = mi.load_dict(grid(256, sdf, res), parallel=False)
         frame(many)
         beside = _median_frame(one, runs)

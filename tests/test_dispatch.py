@@ -171,3 +171,50 @@ def test03_render_traces_no_other_scenes_bsdf(integrator):
         dr.eval(mi.render(other_ball, sensor=scene.sensors()[0], integrator=scene.integrator(),
                           spp=1))
     assert CountingBSDF.calls > 0
+
+
+def _natives(count):
+    """SDF shapes beside ``count`` native shapes of Mitsuba's kinds (mesh, analytic)."""
+    kinds = [lambda x: {"type": "sphere", "center": [x, 0, 0], "radius": 0.7},
+             lambda x: {"type": "rectangle", "to_world": T().translate([x, 0, 0])},
+             lambda x: {"type": "cube", "to_world": T().translate([x, 0, 0]).scale(0.5)},
+             lambda x: {"type": "disk", "to_world": T().translate([x, 0, 0])},
+             lambda x: {"type": "cylinder", "p0": [x, 0, -0.5], "p1": [x, 0, 0.5],
+                        "radius": 0.4}]
+    d = {"type": "scene", "ball": {"type": "sdf_sphere", "center": [0, 2, 0]}}
+    for i in range(count):
+        d[f"n{i}"] = kinds[i % len(kinds)](2.0 * i - count)
+    return mi.load_dict(d)
+
+
+def _lanes(value, n):
+    """``value`` as an array of ``n`` lanes (a literal has one)."""
+    a = np.array(value)
+    return np.broadcast_to(a, a.shape[:-1] + (n,)) if a.shape[-1:] != (n,) else a
+
+
+@pytest.mark.parametrize("count", [1, dispatch.INLINE_MAX + 2])
+def test04_surface_interaction_matches_mitsuba(count):
+    scene = _natives(count)
+    rng = np.random.default_rng(7)
+    n = 4000
+    o = mi.Point3f(*rng.uniform(-count - 1, count + 1, (3, n))) + mi.Point3f(0, 0, 6)
+    target = mi.Point3f(rng.uniform(-count - 1, count + 1, n), *rng.uniform(-1, 1, (2, n)))
+    ray = mi.Ray3f(o, dr.normalize(target - o))
+    pi = scene.ray_intersect_preliminary(ray)
+    active = mi.Bool(np.arange(n) % 7 != 0)
+    ours = dispatch.SceneCalls(scene).surface_interaction(pi, ray, mi.RayFlags.All, active)
+    theirs = pi.compute_surface_interaction(ray, mi.RayFlags.All, active)
+    hit = np.array(theirs.is_valid())
+    assert hit.sum() > n // 10
+    np.testing.assert_array_equal(np.array(ours.is_valid()), hit)
+    for field in ("t", "p", "n", "uv", "dp_du", "dp_dv", "dn_du", "dn_dv", "wi", "time",
+                  "prim_index", "duv_dx"):
+        a, b = _lanes(getattr(ours, field), n), _lanes(getattr(theirs, field), n)
+        np.testing.assert_allclose(a[..., hit], b[..., hit], rtol=1e-6, atol=1e-6, err_msg=field)
+    for name in ("s", "t", "n"):
+        a, b = _lanes(getattr(ours.sh_frame, name), n), _lanes(getattr(theirs.sh_frame, name), n)
+        np.testing.assert_allclose(a[..., hit], b[..., hit], rtol=1e-6, atol=1e-6)
+    as_ids = lambda p: np.array(dr.reinterpret_array(mi.UInt32, p))   # noqa: E731
+    np.testing.assert_array_equal(as_ids(ours.shape), as_ids(theirs.shape))
+    np.testing.assert_array_equal(as_ids(ours.instance), as_ids(theirs.instance))
