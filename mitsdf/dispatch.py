@@ -20,10 +20,12 @@ shapes instead, indexed per lane by the registry id of the lane's shape:
   scene's native shapes, dispatched as ``bsdf`` (a 1-sphere frame on a native floor took 1.2
   ms alone and 33.5 ms beside the 256-sphere scene, 8x8; now 1.9).
 
-Scenes with instances (or no shapes) get Mitsuba's own calls: a shapegroup's shapes, which its hits name, are
-out of Python's reach in Mitsuba 3.9.1. The tables are data, not literals: a reloaded scene of
-the same kinds compiles nothing. Lanes with no shape get zeros (null), as from Mitsuba's calls.
-Calls of the emitters themselves (``scene.sample_emitter_direction``, ...) are Mitsuba's.
+Scenes with instances (or no shapes) get Mitsuba's own calls: a shapegroup's shapes, which its
+hits name, are out of Python's reach in Mitsuba 3.9.1. The tables are data, not literals (the
+environment emitter's pointer is a literal, as in Mitsuba's own code): a reloaded scene of the
+same kinds compiles nothing. Lanes with no shape, or a shape of no table, get zeros (null), as
+misses get from Mitsuba's calls. Calls of the emitters themselves (``ds.emitter.eval``,
+``scene.sample_emitter_direction``, ...) are Mitsuba's, over every emitter alive.
 """
 
 import drjit as dr
@@ -42,8 +44,9 @@ _ARGUMENTS = {"eval": 3, "pdf": 3, "eval_pdf": 3, "sample": 4, "eval_diffuse_ref
 
 
 class SceneCalls:
-    """Lookups of ``scene``'s BSDFs and emitters (see the module docstring). Made outside
-    symbolic loops: it reads registry ids back from the device."""
+    """Lookups of ``scene``'s BSDFs, emitters and native surface interactions (see the module
+    docstring). Made per render or per query: it reads registry ids back (one read-back of an
+    array made on the host, which symbolic loops accept)."""
 
     def __init__(self, scene):
         shapes = scene.shapes()
@@ -64,7 +67,7 @@ class SceneCalls:
         slots, emitter_slots, emitters = [0] * (max(ids) + 1), [0] * (max(ids) + 1), []
         native_slots, self._natives = [0] * (max(ids) + 1), []
         for s, sid, key in zip(shapes, ids, keys):
-            slots[sid] = slot_of[key]
+            slots[sid] = slot_of[key] + 1   # 0: not the scene's
             if s.emitter() is not None:
                 emitters.append(s.emitter())
                 emitter_slots[sid] = len(emitters)   # 0: none
@@ -88,9 +91,7 @@ class SceneCalls:
         active = mi.Bool(active)
         em = dr.zeros(mi.EmitterPtr, dr.width(si))
         if self._emitters:
-            slot = kernel_data.gather(mi.UInt32, self._emitter_slots,
-                                      dr.reinterpret_array(mi.UInt32, si.shape),
-                                      active & si.is_valid())
+            slot = _lookup(self._emitter_slots, si.shape, active & si.is_valid())
             em = kernel_data.gather(mi.EmitterPtr, self._emitters, slot - 1, active & (slot > 0))
         if self._environment is not None:
             env = dr.select(active, mi.EmitterPtr(self._environment), dr.zeros(mi.EmitterPtr))
@@ -104,8 +105,7 @@ class SceneCalls:
         if self._native or not self._natives or len(self._natives) > SWITCH_MAX:
             return pi.compute_surface_interaction(ray, ray_flags, active)
         active = mi.Bool(active) & pi.is_valid()
-        slot = kernel_data.gather(mi.UInt32, self._native_slots,
-                                  dr.reinterpret_array(mi.UInt32, pi.shape), active)
+        slot = _lookup(self._native_slots, pi.shape, active)
         active &= slot > 0
         si = _dispatch([s.compute_surface_interaction for s in self._natives], slot - 1,
                        (ray, pi, ray_flags), active)
@@ -134,14 +134,17 @@ class SceneCalls:
 
 class SceneBSDF:
     """A lane-wise BSDF over the scene's BSDFs, with ``mi.BSDFPtr``'s methods and meaning:
-    ``slots[registry id of the lane's shape]`` is the index of the lane's BSDF (``slots``
+    ``slots[registry id of the lane's shape] - 1`` is the index of the lane's BSDF (``slots``
     None: one BSDF, no table)."""
 
     def __init__(self, bsdfs, slots, shape):
         self._bsdfs = bsdfs
         self._valid = shape != None   # noqa: E711 (a vectorised test)
-        self._slot = None if slots is None else kernel_data.gather(
-            mi.UInt32, slots, dr.reinterpret_array(mi.UInt32, shape), self._valid)
+        self._slot = None
+        if slots is not None:
+            entry = _lookup(slots, shape, self._valid)
+            self._valid &= entry > 0
+            self._slot = entry - 1
 
     def flags(self):
         if self._slot is None:
@@ -160,6 +163,13 @@ class SceneBSDF:
                 args, active = args[:n], args[n]
             return _dispatch(targets, self._slot, args, self._valid & mi.Bool(active))
         return call
+
+
+def _lookup(table, shape, active):
+    """``table[registry id of shape]``; 0 beyond the table's end (a shape made after its scene,
+    which mitsdf's integrators never pass) and where not ``active``."""
+    sid = dr.reinterpret_array(mi.UInt32, shape)
+    return kernel_data.gather(mi.UInt32, table, sid, active & (sid < len(table)))
 
 
 def _dispatch(targets, index, args, on):

@@ -133,7 +133,7 @@ class SDFPath(warp.WarpedRBIntegrator):
         area_lights = any(mi.has_flag(e.flags(), mi.EmitterFlags.Surface)
                           for e in scene.emitters())
         bsdf_ctx = mi.BSDFContext()
-        calls = dispatch.SceneCalls(scene)   # outside the loop: it reads back registry ids
+        calls = dispatch.SceneCalls(scene)
 
         # With ``warp`` the differential phases get the primary ray attached (reparameterised
         # by mitsdf.warp): its first intersection follows the warp; all else is detached.
@@ -202,8 +202,11 @@ class SDFPath(warp.WarpedRBIntegrator):
                         ray_em = si.spawn_ray_to(ds.p)
                         ray_em.o = dr.fma(ray_em.d, ray_em.maxt, ray_em.o)
                         ray_em.maxt = dr.largest(ray_em.maxt)
-                        # Emitters are native shapes, and nothing lies between: native query.
-                        si_em = scene.ray_intersect(ray_em, textured)
+                        # Emitters are native shapes, and nothing lies between: native query
+                        # (its interaction over the scene's own shapes: mitsdf.dispatch).
+                        si_em = calls.surface_interaction(
+                            scene.ray_intersect_preliminary(ray_em, active=textured), ray_em,
+                            mi.RayFlags.All, textured)
                         ds_diff = dr.select(textured, calls.direction_sample(si_em, si),
                                             ds_diff)
                     else:

@@ -152,17 +152,23 @@ class CountingBSDF(mi.BSDF):
 mi.register_bsdf("mitsdf_test_counting", CountingBSDF)
 
 
+@pytest.mark.parametrize("own", [2, dispatch.INLINE_MAX + 2], ids=["inlined", "switch"])
 @pytest.mark.parametrize("integrator", ["sdf_phong", "sdf_path"])
-def test03_render_traces_no_other_scenes_bsdf(integrator):
-    """Fails on Mitsuba's calls: ``si.bsdf()`` traces every BSDF alive in the process."""
+def test03_render_traces_no_other_scenes_bsdf(integrator, own):
+    """Fails on Mitsuba's calls: ``si.bsdf()`` traces every BSDF alive in the process. The
+    scene has ``own`` BSDFs, on SDF shapes and on a native rectangle."""
     other_ball = mi.load_dict({"type": "scene", "b": {
         "type": "sdf_sphere", "bsdf": {"type": "mitsdf_test_counting"}}})
-    scene = mi.load_dict({
-        "type": "scene", "integrator": {"type": integrator},
-        "sensor": {"type": "perspective", "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
-                   "film": {"type": "hdrfilm", "width": 8, "height": 8}},
-        "ball": {"type": "sdf_sphere"}, "floor": {"type": "sdf_plane", "offset": 1.0},
-        "sun": {"type": "directional", "direction": [0, -1, -1]}})
+    d = {"type": "scene", "integrator": {"type": integrator},
+         "sensor": {"type": "perspective", "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
+                    "film": {"type": "hdrfilm", "width": 8, "height": 8}},
+         "floor": {"type": "rectangle", "to_world": T().translate([0, 0, -1]).scale(5)},
+         "sun": {"type": "directional", "direction": [0, -1, -1]}}
+    for i in range(own - 1):
+        d[f"ball{i}"] = {"type": "sdf_sphere", "center": [i - own / 2, 0, 0], "radius": 0.4,
+                         "bsdf": {"type": "diffuse", "reflectance": _rgb([0.1 + 0.05 * i] * 3)}}
+    scene = mi.load_dict(d)
+    assert len({id(s.bsdf()) for s in scene.shapes()}) == own
     CountingBSDF.calls = 0
     dr.eval(mi.render(scene, spp=1))
     assert CountingBSDF.calls == 0
@@ -193,8 +199,11 @@ def _lanes(value, n):
     return np.broadcast_to(a, a.shape[:-1] + (n,)) if a.shape[-1:] != (n,) else a
 
 
+@pytest.mark.parametrize("flags", [mi.RayFlags.All, mi.RayFlags.Minimal,
+                                   mi.RayFlags.All | mi.RayFlags.FollowShape],
+                         ids=["all", "minimal", "follow"])
 @pytest.mark.parametrize("count", [1, dispatch.INLINE_MAX + 2])
-def test04_surface_interaction_matches_mitsuba(count):
+def test04_surface_interaction_matches_mitsuba(count, flags):
     scene = _natives(count)
     rng = np.random.default_rng(7)
     n = 4000
@@ -203,8 +212,8 @@ def test04_surface_interaction_matches_mitsuba(count):
     ray = mi.Ray3f(o, dr.normalize(target - o))
     pi = scene.ray_intersect_preliminary(ray)
     active = mi.Bool(np.arange(n) % 7 != 0)
-    ours = dispatch.SceneCalls(scene).surface_interaction(pi, ray, mi.RayFlags.All, active)
-    theirs = pi.compute_surface_interaction(ray, mi.RayFlags.All, active)
+    ours = dispatch.SceneCalls(scene).surface_interaction(pi, ray, flags, active)
+    theirs = pi.compute_surface_interaction(ray, flags, active)
     hit = np.array(theirs.is_valid())
     assert hit.sum() > n // 10
     np.testing.assert_array_equal(np.array(ours.is_valid()), hit)

@@ -36,6 +36,11 @@ SHAPES = {
                          "bsdf": {"type": "diffuse", "reflectance": _rgb([0.2, 0.7, 0.3])}},
               "floor": {"type": "sdf_plane", "offset": -1.0,
                         "bsdf": {"type": "phong", "diffuse_reflectance": _rgb([0.5, 0.5, 0.5])}}},
+    # An emitter on a native shape: the emitter tables of mitsdf.dispatch.
+    "area light": {"ball": {"type": "sdf_sphere", "radius": 0.8},
+                   "lamp": {"type": "rectangle",
+                            "emitter": {"type": "area", "radiance": _rgb([3, 3, 3])},
+                            "to_world": T().look_at([0, 3, 1], [0, 0, 0], [0, 0, 1]).scale(0.5)}},
     # Enough shapes for the broad phase outside the recording (not inside: see query).
     "grid": {f"s{i}": {"type": "sdf_sphere", "center": [i % 4 - 1.5, 0, i // 4 - 1.0],
                        "radius": 0.3} for i in range(query.BROAD_PHASE_MIN + 4)},
@@ -66,6 +71,10 @@ def test01_frozen_render_replays_the_render(integrator, shapes):
     params.update()
     check(5)
     check(6)
+    if "integrator.ambient" in params:   # a value held in a ConstantColor (sdf_phong)
+        params["integrator.ambient"] = mi.Color3f(0.4, 0.1, 0.0)
+        params.update()
+        check(7)
 
 
 @pytest.mark.parametrize("warp", [False, True], ids=["interior", "warp"])

@@ -133,7 +133,7 @@ def main_kernels(scene):
             if e["type"] == dr.KernelType.JIT and e["operation_count"] > 500]
 
 
-def test03_kernel_size_does_not_depend_on_the_count(per_shape):
+def test03_kernel_size_does_not_depend_on_the_count_within_a_dispatch_regime(per_shape):
     per_shape(True)
     history = dr.flag(dr.JitFlag.KernelHistory)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
