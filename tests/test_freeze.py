@@ -1,6 +1,8 @@
 """``dr.freeze`` of a render: a replay equals a fresh render, edits of parameters included,
 and a steady scene replays without recording again (README: "Frozen renders")."""
 
+import gc
+
 import numpy as np
 import pytest
 
@@ -45,6 +47,18 @@ SHAPES = {
     "grid": {f"s{i}": {"type": "sdf_sphere", "center": [i % 4 - 1.5, 0, i // 4 - 1.0],
                        "radius": 0.3} for i in range(query.BROAD_PHASE_MIN + 4)},
 }
+@pytest.fixture(autouse=True)
+def no_collection_while_frozen():
+    """Dr.Jit's frozen functions traverse every Mitsuba object alive, and break when one is
+    freed during a call (an abort while recording; seen in the suite: "FlatVariables::assign():
+    ... the number of variables ... did not match", on a torus of an earlier test): collect the
+    earlier tests' garbage first, and none during the calls (README: "Frozen renders")."""
+    gc.collect()
+    gc.disable()
+    yield
+    gc.enable()
+
+
 INTEGRATORS = {"sdf_phong": {"type": "sdf_phong", "shadows": "soft", "ambient": 0.1,
                              "fog_density": 0.05},
                "sdf_path": {"type": "sdf_path", "max_depth": 3}}
@@ -81,7 +95,17 @@ def test01_frozen_render_replays_the_render(integrator, shapes):
 @pytest.mark.parametrize("integrator", INTEGRATORS)
 def test02_frozen_gradient_render_replays_the_gradient(integrator, warp):
     """Reverse mode through a frozen render, the silhouette warp included: the replay's
-    gradient is the fresh one's."""
+    gradient is the fresh one's. On one thread: with two, the adjoint's atomic sums add up in
+    varying order, and fresh renders themselves differ by up to 1e-4 relative."""
+    threads = dr.thread_count()
+    dr.set_thread_count(1)
+    try:
+        _gradients_agree(integrator, warp)
+    finally:
+        dr.set_thread_count(threads)
+
+
+def _gradients_agree(integrator, warp):
     scene = _scene({**INTEGRATORS[integrator], "warp": warp}, SHAPES["mixed"])
     params = mi.traverse(scene)
 
@@ -101,5 +125,5 @@ def test02_frozen_gradient_render_replays_the_gradient(integrator, warp):
     for seed in (1, 2, 3, 4):
         fresh, replayed = gradient(loss, seed), gradient(frozen, mi.UInt32(seed))
         assert fresh != 0.0
-        assert replayed == pytest.approx(fresh, rel=1e-4)
+        assert replayed == pytest.approx(fresh, rel=1e-6)
     assert frozen.n_recordings <= 3   # the later calls replay
