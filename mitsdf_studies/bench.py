@@ -9,6 +9,7 @@ exists (sphere, plane) and otherwise against a high-accuracy mitsdf run (noted a
 """
 
 import dataclasses
+import functools
 import json
 import os
 import platform
@@ -185,6 +186,20 @@ def timed(fn, runs):
         fn()
         times.append((time.perf_counter() - t0) * 1e3)
     return statistics.median(times)
+
+
+def timed_together(fns, runs):
+    """``timed`` of each of ``fns`` (name -> function), their runs interleaved, so that a
+    ratio of two of them is not skewed by the machine's load drifting between them."""
+    for fn in fns.values():
+        fn()
+    times = {name: [] for name in fns}
+    for _ in range(runs):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append((time.perf_counter() - t0) * 1e3)
+    return {name: statistics.median(t) for name, t in times.items()}
 
 
 def measure(work, settings, runs, reference_image):
@@ -375,13 +390,16 @@ def peers(res, runs):
     analytic = sphere_workload("analytic", res)
     integ = analytic.integrator(TracerSettings())
     ref_img = render(analytic.scene, integ)
+    renders = {}
     for kind in ("analytic", "sdf", "sdf_traced", "grid64", "grid128"):
         work = (analytic if kind == "analytic" else
                 sphere_workload("sdf" if kind == "sdf_traced" else kind, res))
         integ = work.integrator(TracerSettings(closed_form=kind != "sdf_traced"))
-        ms = timed(lambda: render(work.scene, integ), runs)
-        img = render(work.scene, integ)
-        rows[kind] = {"ms": ms, "rmse_vs_analytic": float(np.sqrt(np.mean((img - ref_img) ** 2)))}
+        renders[kind] = functools.partial(render, work.scene, integ)
+        img = renders[kind]()
+        rows[kind] = {"rmse_vs_analytic": float(np.sqrt(np.mean((img - ref_img) ** 2)))}
+    for kind, ms in timed_together(renders, runs).items():
+        rows[kind]["ms"] = ms
     from mitsdf_studies.numpy_peer import render_sphere
     np_runs = 1 if runs <= 2 else 3
     args = dict(width=res, height=res, radius=1.0, albedo=ALBEDO, ambient=0.05,
