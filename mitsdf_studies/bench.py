@@ -398,7 +398,13 @@ def peers(res, runs):
         renders[kind] = functools.partial(render, work.scene, integ)
         img = renders[kind]()
         rows[kind] = {"rmse_vs_analytic": float(np.sqrt(np.mean((img - ref_img) ** 2)))}
-    for kind, ms in timed_together(renders, runs).items():
+    # The three renders of one sphere interleaved (their ratios are the targets); the grids,
+    # each several times slower, on their own: interleaved with them, the sphere's renders
+    # ran 40% slower (6.6 against 4.6 ms), their caches evicted.
+    spheres = ("analytic", "sdf", "sdf_traced")
+    times = timed_together({k: renders[k] for k in spheres}, runs)
+    times.update({k: timed(renders[k], runs) for k in renders if k not in spheres})
+    for kind, ms in times.items():
         rows[kind]["ms"] = ms
     from mitsdf_studies.numpy_peer import render_sphere
     np_runs = 1 if runs <= 2 else 3
