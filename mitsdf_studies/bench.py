@@ -568,7 +568,10 @@ def many_values(m):
                        ("sdf on a native floor", "1-sphere frame on a native floor")):
         o = m["other_scenes"].get(kind)
         if o is not None:
-            out[f"{name} beside a 256-sphere scene / alone"] = o["beside_256_ms"] / o["alone_ms"]
+            # Alone before and after (the other scene deleted) bracket the beside frame in
+            # time: their mean cancels a load drifting linearly over the three.
+            alone = 0.5 * (o["alone_ms"] + o["after_delete_ms"])
+            out[f"{name} beside a 256-sphere scene / alone"] = o["beside_256_ms"] / alone
     for n in (64, 256):
         if n in sdf:
             out[f"N={n} first frame s"] = sdf[n]["first_s"]

@@ -186,7 +186,9 @@ def write_report(r, out):
     lines += ["", "A 1-sphere scene's frame while a 256-sphere scene is loaded in the same process, "
               "and after that one is deleted. Mitsuba's calls of BSDFs and shapes go through every "
               "instance alive in the process, so its own spheres pay; mitsdf's integrators look "
-              "BSDFs and emitters up among the scene's own (`mitsdf.dispatch`):", "",
+              "BSDFs and emitters up among the scene's own (`mitsdf.dispatch`). The targets divide "
+              "the beside time by the mean of the alone and after-delete times, which bracket it:",
+              "",
               "| spheres, integrator | alone ms | beside ms | after delete ms |",
               "|---|---|---|---|"]
     names = {"sdf": "SDF, sdf_phong", "sdf_path": "SDF, sdf_path",
