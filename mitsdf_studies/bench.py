@@ -179,20 +179,15 @@ def render(scene, integrator):
 
 
 def timed(fn, runs):
-    fn()                                   # warm-up: trace and compile
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(times)
+    """Median ms of ``runs`` calls of ``fn`` after one warm-up call (trace and compile)."""
+    return timed_together({"fn": fn}, runs)["fn"]
 
 
 def timed_together(fns, runs):
     """``timed`` of each of ``fns`` (name -> function), their runs interleaved, so that a
     ratio of two of them is not skewed by the machine's load drifting between them."""
     for fn in fns.values():
-        fn()
+        fn()                               # warm-up: trace and compile
     times = {name: [] for name in fns}
     for _ in range(runs):
         for name, fn in fns.items():
