@@ -73,15 +73,21 @@ def _same(a, b):
         np.testing.assert_allclose(np.array(a), np.array(b), rtol=1e-6, atol=1e-7)
 
 
-@pytest.mark.parametrize("n_bsdfs", [1, dispatch.INLINE_MAX, dispatch.INLINE_MAX + 2,
-                                     dispatch.SWITCH_MAX + 2])
+def test00_many_bsdfs_are_left_to_mitsubas_calls():
+    """Above SWITCH_MAX BSDFs the lookup is Mitsuba's own (nothing of mitsdf to compare)."""
+    scene = _scene(dispatch.SWITCH_MAX + 2)
+    si, _ = _interactions(scene)
+    assert isinstance(dispatch.SceneCalls(scene).bsdf(si), mi.BSDFPtr)
+
+
+@pytest.mark.parametrize("n_bsdfs", [1, dispatch.INLINE_MAX, dispatch.INLINE_MAX + 2])
 def test01_bsdf_methods_match_mitsuba(n_bsdfs):
     scene = _scene(n_bsdfs)
     si, wo = _interactions(scene)
     calls = dispatch.SceneCalls(scene)
     assert len({id(s.bsdf()) for s in scene.shapes()}) == n_bsdfs
     ours, theirs = calls.bsdf(si), si.bsdf()
-    assert isinstance(ours, dispatch.SceneBSDF) == (n_bsdfs <= dispatch.SWITCH_MAX)
+    assert isinstance(ours, dispatch.SceneBSDF)
     ctx = mi.BSDFContext()
     active = mi.Bool(np.arange(dr.width(si)) % 5 != 1)
     u1, u2 = mi.Float(np.linspace(0.01, 0.99, dr.width(si))), mi.Point2f(0.3, 0.7)
