@@ -17,6 +17,15 @@ def weights(res):
     return ((0.3 + xx) * (1.0 + 0.3 * np.cos(2.0 * yy)))[..., None] * np.array([1.0, 0.8, 0.6])
 
 
+# What the silhouette and shadow-edge tests share: image size, spp of the derivative renders
+# and of the finite differences, seed, and the weights of the image sum.
+RES = 48
+SPP = 16
+FD_SPP = 256
+SEED = 7
+WEIGHTS = weights(RES)
+
+
 def _set(params, key, base, x):
     if key.endswith("center"):
         params[key] = mi.Point3f(base.x + x, base.y, base.z)

@@ -14,15 +14,10 @@ import numpy as np
 import pytest
 
 import image_derivatives
+from image_derivatives import FD_SPP, RES, SEED, SPP, WEIGHTS
 
 T = mi.ScalarTransform4f
-RES = 48
-SPP = 16
-FD_SPP = 256
 FD_H = 3e-2
-SEED = 7
-
-WEIGHTS = image_derivatives.weights(RES)
 
 
 INTEGRATORS = {"sdf_path": {"type": "sdf_path", "max_depth": 2},
