@@ -32,7 +32,7 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf import kernel_data
-from mitsdf.shape_record import ShapeRecord
+from mitsdf.shape_record import is_sdf_shape
 
 # Up to INLINE_MAX BSDFs inlined, up to SWITCH_MAX a dr.switch, more Mitsuba's calls.
 INLINE_MAX = 3
@@ -71,7 +71,7 @@ class SceneCalls:
             if s.emitter() is not None:
                 emitters.append(s.emitter())
                 emitter_slots[sid] = len(emitters)   # 0: none
-            if not isinstance(getattr(s, "record", None), ShapeRecord):
+            if not is_sdf_shape(s):
                 self._natives.append(s)
                 native_slots[sid] = len(self._natives)   # 0: an SDF shape
         self._slots = slots if 1 < len(self._bsdfs) <= SWITCH_MAX else None

@@ -25,7 +25,7 @@ import mitsuba as mi
 
 from mitsdf import dispatch, kernel_data, shape_trace
 from mitsdf.broad_phase import BroadPhase
-from mitsdf.shape_record import ShapeRecord, attached, has_gradients
+from mitsdf.shape_record import attached, has_gradients, is_sdf_shape
 from mitsdf.shape_table import ShapeTable
 from mitsdf.tracer import TracerSettings, only_where
 
@@ -41,7 +41,7 @@ def track(shape):
 
 def sdf_shapes(scene):
     """The scene's mitsdf shapes, in a stable order (``scene.shapes()`` is not file order)."""
-    shapes = [s for s in scene.shapes() if isinstance(getattr(s, "record", None), ShapeRecord)]
+    shapes = [s for s in scene.shapes() if is_sdf_shape(s)]
     _warn_if_instanced(scene, shapes)
     return sorted(shapes, key=lambda s: s.id())
 

@@ -85,6 +85,11 @@ def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix,
     return record, world
 
 
+def is_sdf_shape(shape):
+    """Whether a Mitsuba shape is a mitsdf shape (it carries a ``ShapeRecord``)."""
+    return isinstance(getattr(shape, "record", None), ShapeRecord)
+
+
 def has_gradients(record):
     """Whether one of the record's sources has gradients enabled (False under
     ``dr.suspend_grad``)."""
