@@ -53,8 +53,8 @@ class SceneCalls:
         self._scene = scene
         self._environment = scene.environment()
         # No shapes: nothing to tabulate, every lane a miss (Mitsuba's calls of no instance).
-        self._native = not shapes or any(s.class_name() == "Instance" for s in shapes)
-        if self._native:
+        self._mitsuba_calls = not shapes or any(s.class_name() == "Instance" for s in shapes)
+        if self._mitsuba_calls:
             return
         ids = kernel_data.registry_ids(mi.ShapePtr, shapes)
         owned = [s.bsdf() for s in shapes]
@@ -80,13 +80,13 @@ class SceneCalls:
 
     def bsdf(self, si):
         """``si.bsdf()``."""
-        if self._native or len(self._bsdfs) > SWITCH_MAX:
+        if self._mitsuba_calls or len(self._bsdfs) > SWITCH_MAX:
             return si.bsdf()
         return SceneBSDF(self._bsdfs, self._slots, si.shape)
 
     def emitter(self, si, active=True):
         """``si.emitter(scene, active)``: the hit shape's emitter, else the environment."""
-        if self._native:
+        if self._mitsuba_calls:
             return si.emitter(self._scene, active)
         active = mi.Bool(active)
         em = dr.zeros(mi.EmitterPtr, dr.width(si))
@@ -102,7 +102,7 @@ class SceneCalls:
         """``pi.compute_surface_interaction(ray, ray_flags, active)`` for hits of the scene's
         native shapes: each shape's own ``compute_surface_interaction`` on its lanes, then
         what Mitsuba's ``finalize_surface_interaction`` does."""
-        if self._native or not self._natives or len(self._natives) > SWITCH_MAX:
+        if self._mitsuba_calls or not self._natives or len(self._natives) > SWITCH_MAX:
             return pi.compute_surface_interaction(ray, ray_flags, active)
         active = mi.Bool(active) & pi.is_valid()
         slot = _lookup(self._native_slots, pi.shape, active)
