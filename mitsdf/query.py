@@ -234,7 +234,6 @@ def intersect_with_stats(scene, ray, active=True, settings=None, ray_flags=mi.Ra
         native = active & ~sdf & pi.is_valid()
         # Over the scene's own native shapes (Mitsuba's call traces every shape alive).
         si = dispatch.SceneCalls(scene).surface_interaction(pi, ray_in, ray_flags, native)
-        si.t = dr.select(native, si.t, dr.inf)
     else:
         si = dr.zeros(mi.SurfaceInteraction3f)
         si.t = dr.inf
