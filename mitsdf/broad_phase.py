@@ -1,23 +1,32 @@
-"""The broad phase: Mitsuba's own acceleration structure over one box proxy per shape, so a
-ray visits only the shapes whose bounds it enters, nearest first, in O(log N) per visit.
+"""The broad phase: a bounding-volume hierarchy over the shapes' boxes, walked in Dr.Jit, so a
+ray marches only the shapes whose bounds it meets, nearest subtree first.
 
-The proxies are ``cube`` meshes of a private ``mi.Scene``: each is a shape's clipping box
-(or its soft-shadow box) carried to the world by the shape's ``to_world``, an oriented box
-that holds exactly the region the shape's march is clipped to. A query walks the proxies'
-faces along the ray: ``ray_intersect_preliminary`` from a cursor gives the next face and so
-the next shape, which is marched over its own interval when the face is its entry face, and
-the cursor moves past the face (the walk starts behind the origin, outside every box, so that
-boxes around the origin are entered too). The walk ends when no face lies before the nearest
-hit found so far, as an intersection program's traversal does.
+Why a walk of our own, and this one. The walk visits every leaf whose box the ray segment
+[0, t_max] overlaps, by testing each node's box and skipping the subtrees it misses: whether
+a shape is marched depends only on its own box, never on which face of which box was found
+first. (The previous walk asked Mitsuba's BVH over cube proxies for the next face and marched
+a shape at its entry face; coplanar faces of equal, overlapping boxes hid one another, and
+2% of rays into rows and lattices of overlapping spheres were wrong.) Overlapping, nested,
+coincident and touching boxes, and rays starting inside several of them, are all the same
+case here. A visited shape is traced by the same function as when every shape is traced on
+its own (``shape_trace.trace``, clipped to its exact oriented bounds), so the broad phase
+finds what the per-shape path finds.
 
-Faces nearer to each other than ``FACE_STEP`` (relative) are one face to the walk, so two
-shapes with exactly coincident boxes may hide one another (touching boxes are handled: a
-shape whose entry lies within two steps behind the cursor is marched).
+The tree. Each shape's box (its clipping box, or its soft-shadow box) carried to the world by
+``to_world`` is enclosed in an axis-aligned box, rounded outwards to float32 and padded by
+``PAD`` (relative) so that float32 rounding of the node test never drops a shape whose exact
+box the ray meets. The tree is built by median splits on the longest axis (NumPy, at load and
+after edits), one shape per leaf, and stored *threaded*: nodes in depth-first order, each with
+the index of the node after its subtree (``skip``), so that the walk needs no stack: at node
+i, a box that is met leads to i + 1, one that is missed to skip[i]. Depth-first order fixes
+which child comes first; eight layouts, one per octant of ray directions, put the child on the
+ray's near side first, so that nearer shapes are marched first and shrink t_max early.
+
+The arrays are NumPy and become Dr.Jit arrays at each walk (see ``mitsdf.shape_table`` on the
+inputs' order); their sizes depend only on the number of shapes, so an edit compiles nothing.
 
 Shapes bounded by slabs (distorted planes) have no box: the query traces them for every ray.
 """
-
-import functools
 
 import drjit as dr
 import mitsuba as mi
@@ -25,147 +34,167 @@ import numpy as np
 
 from mitsdf import bounds, shape_trace
 
-FACE_STEP = 1e-5      # the cursor moves this far past a face, relative to t (and absolute)
-MAX_VISITS = 4096     # faces visited per ray at most (a safety bound; a visit moves on)
+PAD = 1e-5            # relative padding of the node boxes (and 1e-5 of the scene's extent)
+NO_SHAPE = 0xFFFFFFFF  # the shape index of an inner node
 
 
-def _matrix(record):
-    return record.host["to_world"][1][0].astype(np.float64)
-
-
-@functools.lru_cache(maxsize=None)
-def _unit_cube(variant):
-    """The vertices of Mitsuba's ``cube`` ([-1, 1]^3), as (n, 3) float64 (loaded once)."""
-    cube = mi.load_dict({"type": "scene", "c": {"type": "cube"}})
-    return np.array(mi.traverse(cube)["c.vertex_positions"], np.float64).reshape(-1, 3)
-
-
-def _cube(record, world, lo_key, hi_key):
-    """The world transform of the unit cube onto a record's (centred, local) box."""
+def world_box(record, lo_key, hi_key):
+    """The world axis-aligned box (lo, hi), float64, around a record's oriented local box."""
     lo, hi, c = (record.host[k][1].astype(np.float64) for k in (lo_key, hi_key, "center"))
-    m = np.array(world, np.float64)
-    box = np.diag([*(0.5 * (hi - lo)), 1.0])
-    box[:3, 3] = c + 0.5 * (lo + hi)
-    return mi.ScalarTransform4f(m @ box)
+    m = record.host["to_world"][1][0].astype(np.float64)
+    corners = np.array([[(hi if (k >> i) & 1 else lo)[i] for i in range(3)] for k in range(8)])
+    world = (corners + c) @ m[:3, :3].T + m[:3, 3]
+    return world.min(axis=0), world.max(axis=0)
 
 
-class Proxies:
-    """Box proxies of ``table``'s box-bounded shapes; ``shadow``: their soft-shadow boxes.
-    ``update`` moves them in place after an edit: a new proxy scene would compile anew."""
+def _split(lo, hi, items):
+    """The tree over ``items`` (indices into lo/hi): a leaf index, or (axis, left, right)."""
+    if len(items) == 1:
+        return int(items[0])
+    centre = 0.5 * (lo[items] + hi[items])
+    axis = int(np.argmax(centre.max(axis=0) - centre.min(axis=0)))
+    order = items[np.argsort(centre[:, axis], kind="stable")]
+    half = len(order) // 2
+    return axis, _split(lo, hi, order[:half]), _split(lo, hi, order[half:])
 
-    def __init__(self, table, shadow=False):
-        self.keys = ("shadow_lo", "shadow_hi") if shadow else ("bound_lo", "bound_hi")
-        scene = {"type": "scene"}
-        for i, record in enumerate(table.records):
-            if record.bound[0] == "box":
-                scene[f"p{i}"] = {"type": "cube", "to_world": self._box(record)}
-        self.scene = mi.load_dict(scene)
-        # pi.shape_index indexes scene.shapes(), which is not in the order given.
-        order = [int(s.id()[1:]) for s in self.scene.shapes()]
-        self._around()
-        self.order = np.array(order, np.uint32)   # made a Dr.Jit array at each walk: see
-        #                                          mitsdf.shape_table on the inputs' order
-        self.unit = _unit_cube(mi.variant())
 
-    def _box(self, record):
-        return _cube(record, _matrix(record), *self.keys)
+def _layout(tree, lo, hi, signs, out):
+    """Append the subtree ``tree`` to ``out`` (lists lo, hi, shape, skip) in depth-first
+    order, the child on the near side of rays of direction signs ``signs`` first; returns the
+    subtree's box."""
+    at = len(out["shape"])
+    for k in ("lo", "hi", "shape", "skip"):
+        out[k].append(None)
+    if isinstance(tree, int):
+        box, shape = (lo[tree], hi[tree]), tree
+    else:
+        axis, left, right = tree
+        first, second = (right, left) if signs[axis] < 0 else (left, right)
+        a = _layout(first, lo, hi, signs, out)
+        b = _layout(second, lo, hi, signs, out)
+        box, shape = (np.minimum(a[0], b[0]), np.maximum(a[1], b[1])), NO_SHAPE
+    out["lo"][at], out["hi"][at], out["shape"][at] = box[0], box[1], shape
+    out["skip"][at] = len(out["shape"])
+    return box
 
-    def update(self, table, changed):
-        """Move the proxies of the shapes ``changed`` (global indices) to their new boxes (and
-        the box around them all)."""
-        params = mi.traverse(self.scene)
-        for i in changed:
-            if table.records[i].bound[0] != "box":
-                continue
-            m = np.array(self._box(table.records[i]).matrix, np.float64)
-            world = self.unit @ m[:3, :3].T + m[:3, 3]
-            params[f"p{i}.vertex_positions"] = mi.Float(world.ravel().astype(np.float32))
-        params.update()
-        self._around()
 
-    def _around(self):
-        """The box around every proxy, padded so that a walk starts clearly outside them (as
-        NumPy: made a Dr.Jit value at each walk, see mitsdf.shape_table)."""
-        box = self.scene.bbox()
-        lo, hi = np.array(box.min, np.float64), np.array(box.max, np.float64)
-        pad = 1e-4 * (np.linalg.norm(hi - lo) + 1.0)
-        self.around = (lo - pad).astype(np.float32), (hi + pad).astype(np.float32)
+class Hierarchy:
+    """The threaded tree over ``boxes`` ((lo, hi) per shape, float64, world), whose leaves
+    hold ``indices`` (the shapes' global indices): eight layouts of 2n - 1 nodes each."""
+
+    def __init__(self, boxes, indices):
+        self.indices = np.asarray(indices, np.uint32)
+        self.build(boxes)
+
+    def build(self, boxes):
+        lo = np.array([b[0] for b in boxes], np.float64).reshape(-1, 3)
+        hi = np.array([b[1] for b in boxes], np.float64).reshape(-1, 3)
+        # Pad relative to each box's magnitude and to the whole scene's extent, then round
+        # outwards to float32: the node test must never be stricter than the shape's own clip.
+        extent = np.max(hi.max(axis=0) - lo.min(axis=0)) if len(lo) else 0.0
+        pad = PAD * (np.maximum(np.abs(lo), np.abs(hi)) + (hi - lo) + extent)
+        lo32 = np.nextafter((lo - pad).astype(np.float32), np.float32(-np.inf))
+        hi32 = np.nextafter((hi + pad).astype(np.float32), np.float32(np.inf))
+        tree = _split(lo32.astype(np.float64), hi32.astype(np.float64), np.arange(len(lo)))
+        layouts = {k: [] for k in ("lo", "hi", "shape", "skip")}
+        self.size = 2 * len(lo) - 1
+        for octant in range(8):
+            signs = [-1 if (octant >> a) & 1 else 1 for a in range(3)]
+            out = {k: [] for k in layouts}
+            _layout(tree, lo32, hi32, signs, out)
+            base = octant * self.size
+            layouts["lo"] += out["lo"]
+            layouts["hi"] += out["hi"]
+            layouts["skip"] += [base + s for s in out["skip"]]
+            layouts["shape"] += [s if s == NO_SHAPE else int(self.indices[s])
+                                 for s in out["shape"]]
+        self.lo = np.array(layouts["lo"], np.float32)
+        self.hi = np.array(layouts["hi"], np.float32)
+        self.shape = np.array(layouts["shape"], np.uint32)
+        self.skip = np.array(layouts["skip"], np.uint32)
 
     def walk(self, ray, t_max, visit, state, active):
-        """Call ``visit(k, cursor, state, lanes)`` for each shape k (global index, per lane)
-        whose box the ray meets before ``t_max(state)``, nearest face first; ``visit``
-        returns the new state. A shape is visited at its box's entry face (``first_face``).
+        """Call ``visit(k, state, lanes)`` for each shape k (global index, per lane) whose box
+        the ray meets within [0, t_max(state)], near subtrees first; ``visit`` returns the new
+        state, and ``t_max`` may shrink as it does (a negative t_max ends the walk)."""
+        lo = mi.Point3f(*(mi.Float(self.lo[:, a]) for a in range(3)))
+        hi = mi.Point3f(*(mi.Float(self.hi[:, a]) for a in range(3)))
+        shape, skip = mi.UInt32(self.shape), mi.UInt32(self.skip)
+        octant = (mi.UInt32(dr.select(ray.d.x < 0, 1, 0)) | dr.select(ray.d.y < 0, 2, 0)
+                  | dr.select(ray.d.z < 0, 4, 0))
+        node = octant * self.size
+        end = node + self.size
 
-        A ray that starts inside boxes would meet no entry face of theirs: the walk starts
-        where the ray, followed backwards, leaves the box of all proxies (at t <= 0), so that
-        every box it meets is entered through a face; boxes wholly behind the origin are
-        passed without a march (their interval ends before t = 0)."""
-        global_index = mi.UInt32(self.order)
-        lo, hi = (dr.opaque(mi.Point3f, [float(c) for c in v]) for v in self.around)
-        cursor = dr.minimum(bounds.clip_box(ray.o, ray.d, lo, hi)[0], 0.0)
-        cursor = dr.select(dr.isfinite(cursor), cursor, 0.0)
-        visits = mi.UInt32(0)
-        active = mi.Bool(active)
+        def next_leaf(node, state, lanes):
+            """The first node from ``node`` on that is a leaf the ray meets (``end``: none)."""
+            def cond(node, going):
+                return going
 
-        def cond(cursor, visits, active, *state):
+            def body(node, going):
+                b_lo = dr.gather(mi.Point3f, lo, node, going)
+                b_hi = dr.gather(mi.Point3f, hi, node, going)
+                t0, t1 = bounds.clip_box(ray.o, ray.d, b_lo, b_hi)
+                met = (t0 <= t1) & (t1 >= 0.0) & (t0 <= t_max(state))
+                leaf = dr.gather(mi.UInt32, shape, node, going) != NO_SHAPE
+                found = met & leaf
+                node = dr.select(going & ~found,
+                                 dr.select(met, node + 1, dr.gather(mi.UInt32, skip, node, going)),
+                                 node)
+                return node, going & ~found & (node < end)
+
+            node, _ = dr.while_loop((node, lanes & (node < end)), cond, body,
+                                    label="mitsdf.broad_phase.next_leaf")
+            return node
+
+        def cond(node, active, *state):
             return active
 
-        def body(cursor, visits, active, *state):
-            local = mi.Ray3f(dr.fma(ray.d, cursor, ray.o), ray.d, ray.time, ray.wavelengths)
-            local.maxt = t_max(state) - cursor
-            pi = self.scene.ray_intersect_preliminary(local, active=active & (local.maxt > 0))
-            found = active & pi.is_valid()
-            k = dr.gather(mi.UInt32, global_index, pi.shape_index, found)
-            state = visit(k, cursor, state, found)
-            face = cursor + pi.t
-            cursor = dr.select(found, dr.fma(dr.maximum(dr.abs(face), 1.0), FACE_STEP, face),
-                               cursor)
-            visits += 1
-            active = found & (visits < MAX_VISITS)
-            return (cursor, visits, active, *state)
+        def body(node, active, *state):
+            node = next_leaf(node, state, active & (t_max(state) >= 0.0))
+            at_leaf = active & (node < end)
+            k = dr.gather(mi.UInt32, shape, node, at_leaf)
+            state = visit(k, state, at_leaf)
+            return (node + 1, at_leaf, *state)
 
-        out = dr.while_loop((cursor, visits, active, *state), cond, body,
+        out = dr.while_loop((node, mi.Bool(active), *state), cond, body,
                             label="mitsdf.broad_phase")
-        return out[3:]
-
-
-def first_face(bound, record, ray, cursor):
-    """Whether the face just found from ``cursor`` is the entry face of the box ``bound`` of
-    ``record``: the entry lies at or beyond the cursor (two steps of slack: see the module
-    docstring)."""
-    o, d = shape_trace.local_ray(record, ray)
-    t0, _ = shape_trace.clip(bound, o, d)
-    slack = 2.0 * FACE_STEP * dr.maximum(dr.abs(cursor), 1.0)
-    return t0 >= cursor - slack
+        return out[2:]
 
 
 class BroadPhase:
-    """Many shapes: ``table``'s families traced through box proxies (``Proxies``)."""
+    """Many shapes: ``table``'s families traced through bounding-volume hierarchies
+    (``Hierarchy``) over their clipping boxes and, from the first soft shadow on, over their
+    soft-shadow boxes."""
 
     def __init__(self, table):
         self.table = table
-        self.proxies = Proxies(table)
-        self._shadow_proxies = None
         self.slabs = [i for i, r in enumerate(table.records) if r.bound[0] == "slab"]
         self.boxed = [f for f, fam in enumerate(table.families) if fam.record.bound[0] == "box"]
+        self._members = [i for i, r in enumerate(table.records) if r.bound[0] == "box"]
+        self.tree = Hierarchy(self._boxes("bound"), self._members)
+        self._shadow_tree = None
+
+    def _boxes(self, prefix):
+        return [world_box(self.table.records[i], f"{prefix}_lo", f"{prefix}_hi")
+                for i in self._members]
 
     @property
-    def shadow_proxies(self):
-        if self._shadow_proxies is None:   # made on the first soft shadow only
-            self._shadow_proxies = Proxies(self.table, shadow=True)
-        return self._shadow_proxies
+    def shadow_tree(self):
+        if self._shadow_tree is None:   # made on the first soft shadow only
+            self._shadow_tree = Hierarchy(self._boxes("shadow"), self._members)
+        return self._shadow_tree
 
     def refresh(self):
         """Follow edits of the shapes' records: new values in the same arrays' places, the
-        proxies moved. Returns False where an edit changed a shape's family (a new
-        ``BroadPhase`` is needed)."""
+        trees rebuilt (of the same sizes). Returns False where an edit changed a shape's
+        family (a new ``BroadPhase`` is needed)."""
         changed = self.table.refresh()
         if changed is None:
             return False
         if changed:
-            self.proxies.update(self.table, changed)
-            if self._shadow_proxies is not None:
-                self._shadow_proxies.update(self.table, changed)
+            self.tree.build(self._boxes("bound"))
+            if self._shadow_tree is not None:
+                self._shadow_tree.build(self._boxes("shadow"))
         return True
 
     def _records(self, k, lanes, families=None):
@@ -180,61 +209,53 @@ class BroadPhase:
     def nearest(self, ray, settings, t_best, winner, steps, active):
         """The nearest hit over the table's shapes before ``t_best``: (t, winner, steps),
         ``winner`` a global index (unchanged where no shape is nearer)."""
-        for i in self.slabs:
-            res = shape_trace.trace(self.table.records[i], ray, settings, t_best, active)
-            closer = res.hit & (res.t < t_best)
-            t_best = dr.select(closer, res.t, t_best)
-            winner = dr.select(closer, i, winner)
-            steps += res.steps
-
-        def visit(k, cursor, state, lanes):
+        def march(k, rec, state, mine):
             t_best, winner, steps = state
-            for mine, rec in self._records(k, lanes):
-                mine &= first_face(rec.bound, rec, ray, cursor)
-                res = shape_trace.trace(rec, ray, settings, t_best, mine)
-                closer = res.hit & (res.t < t_best)
-                t_best = dr.select(closer, res.t, t_best)
-                winner = dr.select(closer, k, winner)
-                steps += res.steps
-            return t_best, winner, steps
+            res = shape_trace.trace(rec, ray, settings, t_best, mine)
+            closer = res.hit & (res.t < t_best)
+            return (dr.select(closer, res.t, t_best), dr.select(closer, k, winner),
+                    steps + res.steps)
 
-        return self.proxies.walk(ray, lambda s: s[0], visit, (t_best, winner, steps), active)
+        state = (t_best, winner, steps)
+        for i in self.slabs:
+            state = march(i, self.table.records[i], state, active)
+        return self._walk(self.tree, ray, lambda s: s[0], march, state, active)
 
     def blocked(self, ray, settings, blocked, active):
         """Whether a shape of the table blocks ``ray`` within (0, ray.maxt)."""
-        for i in self.slabs:
-            res = shape_trace.trace(self.table.records[i], ray, settings, ray.maxt,
-                                    active & ~blocked)
-            blocked |= res.hit
-
-        def visit(k, cursor, state, lanes):
+        def march(k, rec, state, mine):
             blocked, = state
-            for mine, rec in self._records(k, lanes):
-                mine &= first_face(rec.bound, rec, ray, cursor) & ~blocked
-                blocked |= shape_trace.trace(rec, ray, settings, ray.maxt, mine).hit
-            return (blocked,)
+            return (blocked | shape_trace.trace(rec, ray, settings, ray.maxt,
+                                                mine & ~blocked).hit,)
 
-        return self.proxies.walk(ray, lambda s: dr.select(s[0], 0.0, ray.maxt), visit,
-                                 (blocked,), active & ~blocked)[0]
+        state = (blocked,)
+        for i in self.slabs:
+            state = march(i, self.table.records[i], state, active)
+        return self._walk(self.tree, ray, lambda s: dr.select(s[0], -1.0, ray.maxt), march,
+                          state, active)[0]
 
     def soft_shadow(self, ray, k_sharp, max_steps, settings, factor, active):
         """The darkest penumbra factor of the table's shapes along ``ray`` (0: blocked)."""
-        for i in self.slabs:
-            f, _ = shape_trace.soft_shadow(self.table.records[i], ray, ray.maxt, k_sharp,
-                                           max_steps, settings, active & (factor > 0))
-            factor = dr.minimum(factor, f)
-
-        def visit(k, cursor, state, lanes):
+        def march(k, rec, state, mine):
             factor, = state
-            for mine, rec in self._records(k, lanes):
-                mine &= first_face(rec.shadow_bound, rec, ray, cursor) & (factor > 0)
-                f, _ = shape_trace.soft_shadow(rec, ray, ray.maxt, k_sharp, max_steps, settings,
-                                               mine)
-                factor = dr.minimum(factor, f)
-            return (factor,)
+            f, _ = shape_trace.soft_shadow(rec, ray, ray.maxt, k_sharp, max_steps, settings,
+                                           mine & (factor > 0))
+            return (dr.minimum(factor, f),)
 
-        return self.shadow_proxies.walk(ray, lambda s: dr.select(s[0] > 0, ray.maxt, 0.0),
-                                        visit, (factor,), active & (factor > 0))[0]
+        state = (factor,)
+        for i in self.slabs:
+            state = march(i, self.table.records[i], state, active)
+        return self._walk(self.shadow_tree, ray, lambda s: dr.select(s[0] > 0, ray.maxt, -1.0),
+                          march, state, active)[0]
+
+    def _walk(self, tree, ray, t_max, march, state, active):
+        """``tree.walk`` with ``march(k, record, state, lanes)`` called per family on the
+        lanes whose visited shape k belongs to it."""
+        def visit(k, state, lanes):
+            for mine, rec in self._records(k, lanes):
+                state = march(k, rec, state, mine)
+            return state
+        return tree.walk(ray, t_max, visit, state, active)
 
     def geometry(self, winner, hit, fill, geometry):
         """``geometry`` (normal, uv, dp_du, dp_dv) where ``hit``, computed by

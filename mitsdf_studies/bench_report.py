@@ -177,7 +177,7 @@ def write_report(r, out):
               "grid of spheres on a floor, every fourth SDF sphere distorted)", "",
               "Run alone: `python -m mitsdf_studies.many --out DIR`. From "
               "`mitsdf.query.BROAD_PHASE_MIN` box-bounded shapes on, SDF shapes go through the "
-              "broad phase (families gathered by index, Mitsuba's BVH over box proxies).", "",
+              "broad phase (families gathered by index, a threaded BVH over their boxes walked in Dr.Jit).", "",
               "| spheres | SDF load s | SDF first frame s | SDF ms | analytic ms | SDF / analytic |",
               "|---|---|---|---|---|---|"]
     for a, b in zip(mr["sdf"], mr["analytic"]):

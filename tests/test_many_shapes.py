@@ -1,5 +1,6 @@
 """Many shapes (issue 10): from ``query.BROAD_PHASE_MIN`` box-bounded shapes on, a scene is
-traced through the broad phase (families gathered by index, Mitsuba's BVH over box proxies).
+traced through the broad phase (families gathered by index, a BVH over their boxes). Its
+exactness for overlapping arrangements is tested in test_broad_phase_exact.py.
 It must find exactly what tracing every shape finds, match float64 closed forms, compile a
 kernel whose size does not depend on the number of shapes, and follow edits."""
 
@@ -171,8 +172,7 @@ def test04_edits_reach_the_broad_phase(per_shape):
 
 
 def test05_a_deleted_scene_leaves_no_broad_phase_behind(per_shape):
-    # Its proxy scene's cubes each hold a BSDF, which Mitsuba's calls of BSDFs dispatch over:
-    # kept alive, they would slow every later render in the process.
+    # Kept alive, a deleted scene's broad phase would hold its shapes' records.
     import gc
     per_shape(True)
     scene = grid_render(16)

@@ -1,0 +1,167 @@
+"""The broad phase finds exactly what tracing every shape on its own finds, for any
+arrangement of boxes (issue 19): rows and lattices of equal overlapping spheres (whose boxes
+have coplanar faces), random overlapping spheres and boxes, shapes inside other shapes,
+coincident and touching shapes, rays starting inside several boxes, and the threshold count.
+
+Two references that share no code with the broad phase: the per-shape path (the broad phase
+switched off: bit-equal t, the same occlusion) and float64 closed forms, nearest over every
+shape (within 1e-5 of t on rays that pass every surface clearly)."""
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+
+import mitsdf
+from mitsdf import query
+from mitsdf_studies.reference import box_t, rays_at, sdf_box64, sphere_clear, sphere_t
+
+
+@pytest.fixture
+def switch(monkeypatch):
+    """switch(True): the broad phase from one shape on; switch(False): never."""
+    def set_on(on):
+        monkeypatch.setattr(query, "BROAD_PHASE_MIN", 1 if on else 10 ** 9)
+        query._broad_phases.clear()
+    yield set_on
+    query._broad_phases.clear()
+
+
+def load(spheres=(), boxes=()):
+    d = {"type": "scene"}
+    for i, (c, r) in enumerate(spheres):
+        d[f"s{i:03d}"] = {"type": "sdf_sphere", "center": list(map(float, c)), "radius": float(r)}
+    for i, (c, h) in enumerate(boxes):
+        d[f"b{i:03d}"] = {"type": "sdf_box", "center": list(map(float, c)),
+                          "half_extents": list(map(float, h))}
+    return mi.load_dict(d)
+
+
+def reference(o, d, spheres=(), boxes=()):
+    """float64 nearest t over every shape, and which rays pass every sphere clearly and start
+    clearly off every surface (farther than 1e-3: a start within the tracer's tolerance of a
+    surface counts as outside it, see ``shape_trace``)."""
+    t = np.full(len(o), np.inf)
+    clear = np.ones(len(o), bool)
+    for c, r in spheres:
+        c = np.asarray(c, float)
+        t = np.minimum(t, sphere_t(o, d, c, r))
+        clear &= sphere_clear(o, d, c, r) & (np.abs(np.linalg.norm(o - c, axis=1) - r) > 1e-3)
+    for c, h in boxes:
+        c, h = np.asarray(c, float), np.asarray(h, float)
+        t = np.minimum(t, box_t(o, d, c, h))
+        clear &= np.abs(sdf_box64(o - c, h)) > 1e-3
+    return t, clear
+
+
+def to_ray(o, d, maxt=None):
+    ray = mi.Ray3f(mi.Point3f(*o.T.astype(np.float32)), mi.Vector3f(*d.T.astype(np.float32)))
+    if maxt is not None:
+        ray.maxt = maxt
+    return ray
+
+
+def query_all(scene, o, d, **settings):
+    ray = to_ray(o, d)
+    si = mitsdf.ray_intersect(scene, ray, **settings)
+    short = to_ray(o, d, 2.0)
+    return dict(t=np.array(dr.select(si.is_valid(), si.t, dr.inf)),
+                blocked=np.array(mitsdf.ray_test(scene, short, **settings)),
+                shadow=np.array(mitsdf.soft_shadow(scene, short, 8.0, 96, **settings)))
+
+
+def check(scene, o, d, switch, spheres=(), boxes=(), min_hits=500, **settings):
+    """Broad phase against the per-shape path (bit-equal) and against float64 (1e-5)."""
+    switch(False)
+    each = query_all(scene, o, d, **settings)
+    switch(True)
+    assert query.broad_phase(mitsdf.sdf_shapes(scene)) is not None
+    broad = query_all(scene, o, d, **settings)
+    assert np.array_equal(each["t"], broad["t"])
+    assert np.array_equal(each["blocked"], broad["blocked"])
+    assert np.array_equal(each["shadow"], broad["shadow"])
+    t_ref, clear = reference(o, d, spheres, boxes)
+    hit = np.isfinite(t_ref)
+    assert (clear & hit).sum() >= min_hits and (clear & ~hit).sum() >= min_hits // 4
+    assert np.array_equal(np.isfinite(broad["t"][clear]), hit[clear])
+    both = clear & hit
+    # Relative to t, or to |o| for short rays: float32 rounding of the origin alone moves a hit
+    # by ~6e-8 |o|, far above 1e-5 of a t of 1e-3.
+    scale = np.maximum(t_ref[both], np.linalg.norm(o[both], axis=1))
+    err = np.abs(broad["t"][both] - t_ref[both]) / scale
+    assert err.max() <= 1e-5, err.max()
+    return broad
+
+
+def row(n, radius, spacing):
+    return [((spacing * (i - (n - 1) / 2), 0.0, 0.0), radius) for i in range(n)]
+
+
+@pytest.mark.parametrize("n, radius, spacing", [(8, 0.35, 0.3), (8, 0.5, 0.8), (12, 0.5, 0.5)],
+                         ids=["row_r035_s03", "row_r05_s08", "row_half_overlap"])
+def test01_rows_of_equal_overlapping_spheres(rng, switch, n, radius, spacing):
+    spheres = row(n, radius, spacing)
+    o, d = rays_at(rng, 20000, np.zeros(3), 0.5 * n * spacing, 6.0)
+    check(load(spheres), o, d, switch, spheres)
+
+
+def test02_lattice_of_overlapping_spheres(rng, switch):
+    g = [-1.2, -0.6, 0.0, 0.6, 1.2]
+    spheres = [((x, y, z), 0.4) for x in g for y in g for z in g]
+    o, d = rays_at(rng, 20000, np.zeros(3), 3.0, 7.0)
+    check(load(spheres), o, d, switch, spheres)
+
+
+def test03_random_overlapping_spheres_and_boxes_and_rays_from_inside(rng, switch):
+    spheres = [(rng.uniform(-1, 1, 3), rng.uniform(0.2, 0.6)) for _ in range(20)]
+    boxes = [(rng.uniform(-1, 1, 3), rng.uniform(0.15, 0.5, 3)) for _ in range(20)]
+    scene = load(spheres, boxes)
+    o, d = rays_at(rng, 12000, np.zeros(3), 1.5, 5.0)
+    check(scene, o, d, switch, spheres, boxes)
+    # Rays starting inside the cluster, inside several boxes at once.
+    o2 = rng.uniform(-1, 1, (12000, 3))
+    d2 = rng.normal(size=(12000, 3))
+    d2 /= np.linalg.norm(d2, axis=1, keepdims=True)
+    check(scene, o2, d2, switch, spheres, boxes, min_hits=2000)
+
+
+def test04_nested_coincident_and_touching_shapes(rng, switch):
+    spheres = [((0, 0, 0), 1.0), ((0, 0, 0), 0.5), ((0.3, 0.2, 0), 0.2),   # nested
+               ((2.5, 0, 0), 0.5), ((2.5, 0, 0), 0.5),                      # coincident
+               ((-2.0, 0, 0), 0.5), ((-3.0, 0, 0), 0.5),                    # touching
+               ((0, 2.0, 0), 0.4)]
+    boxes = [((0, -2.0, 0), (0.5, 0.5, 0.5)), ((0, -2.0, 0), (0.5, 0.5, 0.5)),   # coincident
+             ((1.0, -2.0, 0), (0.5, 0.5, 0.5))]                                  # touching
+    o, d = rays_at(rng, 20000, np.zeros(3), 3.0, 8.0)
+    check(load(spheres, boxes), o, d, switch, spheres, boxes)
+
+
+def test05_threshold_count_with_the_default_switch(rng):
+    """Exactly BROAD_PHASE_MIN overlapping equal spheres: the broad phase is on by default
+    and still exact."""
+    query._broad_phases.clear()
+    spheres = row(query.BROAD_PHASE_MIN, 0.5, 0.8)
+    scene = load(spheres)
+    assert query.broad_phase(mitsdf.sdf_shapes(scene)) is not None
+    o, d = rays_at(rng, 20000, np.zeros(3), 3.0, 6.0)
+    t = query_all(scene, o, d)["t"]
+    t_ref, clear = reference(o, d, spheres)
+    hit = np.isfinite(t_ref)
+    assert np.array_equal(np.isfinite(t[clear]), hit[clear])
+    both = clear & hit
+    assert both.sum() > 2000
+    assert (np.abs(t[both] - t_ref[both]) / t_ref[both]).max() <= 1e-5
+
+
+def test06_traced_overlapping_row_matches_the_per_shape_path(rng, switch):
+    """Marched (closed_form off): the same marches, so the same t to the bit."""
+    spheres = row(8, 0.35, 0.3)
+    scene = load(spheres)
+    o, d = rays_at(rng, 6000, np.zeros(3), 1.2, 6.0)
+    switch(False)
+    each = query_all(scene, o, d, closed_form=False)
+    switch(True)
+    broad = query_all(scene, o, d, closed_form=False)
+    for k in ("t", "blocked", "shadow"):
+        assert np.array_equal(each[k], broad[k]), k
+    assert np.isfinite(broad["t"]).sum() > 1000
