@@ -83,6 +83,9 @@ def register(variant=None):
             importlib.reload(sys.modules[module])
         else:
             importlib.import_module(module)
+    # mi.render warns once per scene whose integrator cannot see SDF shapes.
+    from mitsdf import integrator_check
+    integrator_check.install()
     _registered_for = variant
 
 

@@ -1,5 +1,6 @@
 """Loading a scene file for the command line: XML checked first, so malformed input is
-reported with its file and line, and -D defines filled in as Mitsuba's own CLI does."""
+reported with its file and line, and -D defines filled in as Mitsuba's own CLI does; a scene
+whose integrator cannot see its SDF shapes is refused (``mitsdf.integrator_check``)."""
 
 import os
 import xml.etree.ElementTree as ET
@@ -21,9 +22,14 @@ def load_scene(path, defines):
         raise SceneFileError(f"{path}:{line}:{col}: malformed XML ({e.msg if hasattr(e, 'msg') else e})") from None
     refuse_instanced_sdf(tree.getroot(), path)
     try:
-        return mi.load_file(path, **defines)
+        scene = mi.load_file(path, **defines)
     except Exception as e:
         raise SceneFileError(summarise_error(e)) from None
+    from mitsdf import integrator_check   # after the variant is set (it reads its types)
+    refusal = integrator_check.refusal(scene)
+    if refusal is not None:   # Mitsuba's own integrators would render the SDF shapes as absent
+        raise SceneFileError(f"{path}: {refusal}")
+    return scene
 
 
 def refuse_instanced_sdf(root, path):

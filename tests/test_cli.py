@@ -232,7 +232,8 @@ def test11_quality_presets(tmp_path, capsys):
     assert 0 < diff.mean() < 0.02
     assert cli.main(["render", scene, "-o", str(tmp_path / "x.png"), "--quality", "fast"]) == 2
     path = tmp_path / "native.xml"
-    path.write_text('<scene version="3.0.0"><integrator type="path"/><shape type="sdf_sphere"/>'
+    # A native sphere: with an SDF shape, path is refused at load (test_integrator_check.py).
+    path.write_text('<scene version="3.0.0"><integrator type="path"/><shape type="sphere"/>'
                     '</scene>')
     assert cli.main(["render", str(path), "-o", str(tmp_path / "y.png"), "--quiet",
                      "--quality", "draft"]) == 2
