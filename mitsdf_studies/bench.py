@@ -9,16 +9,12 @@ exists (sphere, plane) and otherwise against a high-accuracy mitsdf run (noted a
 """
 
 import dataclasses
-import functools
 import json
 import os
 import platform
-import re
-import statistics
 import subprocess
 import sys
 import time
-from importlib.resources import as_file, files
 
 import drjit as dr
 import mitsuba as mi
@@ -27,175 +23,18 @@ import numpy as np
 import mitsdf
 from mitsdf.tracer import PRESETS, TracerSettings
 from mitsdf_studies import frozen, many, warp_trade
+from mitsdf_studies.gradient_cost import gradient_cost
+from mitsdf_studies.peers import path_peer, peers
+from mitsdf_studies.profile import profile, threads
 from mitsdf_studies.bench_report import write_report
+from mitsdf_studies.timing import progress, render, timed
+from mitsdf_studies.workloads import (ACCURATE, T, full_scene_workload, grazing_workload,
+                                      sphere_workload)
 from mitsdf_studies.rays import hits_and_steps
-from mitsdf_studies.reference import plane_t, sphere_clear, sphere_t
 
-# The full scene is the gallery's showcase, shipped with this package (scenes/showcase.xml and
-# the stage it includes): the study runs from any install and any working directory.
-SCENES = files("mitsdf_studies") / "scenes"
-ACCURATE = dict(epsilon=1e-6, max_steps=4096, newton_steps=3)
-SPHERE_CAM = dict(origin=[0, 0.4, -4.0], target=[0, 0, 0], fov=40.0)
-LIGHT = dict(direction=[-0.4, -1.0, 0.6], irradiance=3.0)
-ALBEDO = [0.7, 0.3, 0.2]
-
-
-# ---- workloads ---------------------------------------------------------------------------------
-
-def T():
-    return mi.ScalarTransform4f()
-
-
-def sensor(width, height, origin, target, fov):
-    return {"type": "perspective", "fov": fov,
-            "to_world": T().look_at(origin=origin, target=target, up=[0, 1, 0]),
-            "sampler": {"type": "independent", "sample_count": 1},
-            "film": {"type": "hdrfilm", "width": width, "height": height,
-                     "rfilter": {"type": "box"}}}
-
-
-def sphere_grid(n):
-    """Mitsuba's sdfgrid of the unit sphere: values at the corners of an n^3 grid on [0,1]^3
-    mapped to [-1.25, 1.25]^3, in the grid's own units."""
-    x = np.arange(n) / (n - 1)
-    X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
-    sdf = np.sqrt((X - 0.5) ** 2 + (Y - 0.5) ** 2 + (Z - 0.5) ** 2) - 0.4
-    return mi.TensorXf(np.ascontiguousarray(sdf.transpose(2, 1, 0))[..., None].astype(np.float32))
-
-
-def sphere_workload(kind, res):
-    shape = {"sdf": {"type": "sdf_sphere"}, "analytic": {"type": "sphere"}}.get(kind)
-    if shape is None:
-        n = int(kind[4:])
-        shape = {"type": "sdfgrid", "grid": sphere_grid(n),
-                 "to_world": T().scale(2.5).translate([-0.5, -0.5, -0.5])}
-    shape["bsdf"] = {"type": "diffuse", "reflectance": {"type": "rgb", "value": ALBEDO}}
-    scene = mi.load_dict({"type": "scene", "sensor": sensor(res, res, **SPHERE_CAM),
-                          "sun": {"type": "directional", "direction": LIGHT["direction"],
-                                  "irradiance": {"type": "rgb", "value": LIGHT["irradiance"]}},
-                          "s": shape})
-    return Workload(f"sphere:{kind}", scene, dict(shadows="none"), reference="sphere")
-
-
-def showcase_xml():
-    return (SCENES / "showcase.xml").read_text()
-
-
-def load_showcase(xml, width, height):
-    """The showcase's XML text (or a variant of it), its include resolved in the package."""
-    with as_file(SCENES) as scenes:
-        stage = os.path.join(scenes, "include", "stage.xml")
-        return mi.load_string(xml.replace('"include/stage.xml"', f'"{stage}"'),
-                              width=str(width), height=str(height), spp="1")
-
-
-def full_scene_workload(width, height):
-    scene = load_showcase(showcase_xml(), width, height)
-    return Workload("full scene", scene, dict(shadows="soft", shadow_k=8.0, fog_density=2e-4,
-                                              ambient=[0.08, 0.08, 0.1]), reference="accurate")
-
-
-def grazing_workload(width, height, distorted=True):
-    plane = {"type": "sdf_plane", "offset": 0.0}
-    if distorted:
-        plane.update(distort_alpha=6.0, distort_beta=0.05, distort_axes="y")
-    pitch = np.radians(5.5)
-    cam = dict(origin=[0, 1.0, 0], target=[0, 1.0 - np.tan(pitch) * 10, 10], fov=60.0)
-    scene = mi.load_dict({"type": "scene", "sensor": sensor(width, height, **cam),
-                          "sun": {"type": "directional", "direction": LIGHT["direction"],
-                                  "irradiance": {"type": "rgb", "value": LIGHT["irradiance"]}},
-                          "floor": plane})
-    name = "grazing plane (distorted)" if distorted else "grazing plane"
-    return Workload(name, scene, dict(shadows="none"),
-                    reference="accurate" if distorted else "plane")
-
-
-class Workload:
-    def __init__(self, name, scene, look, reference):
-        self.name, self.scene, self.look, self.reference = name, scene, look, reference
-        self.rays = primary_rays(scene)
-        self._ref = None
-
-    def integrator(self, settings, aovs=""):
-        props = {"type": "sdf_phong", "aovs": aovs}
-        for k, v in self.look.items():
-            props[k] = {"type": "rgb", "value": v} if k == "ambient" else v
-        if "ambient" not in self.look:
-            props["ambient"] = {"type": "rgb", "value": 0.05}
-        props.update({k: v for k, v in vars(settings).items()})
-        return mi.load_dict(props)
-
-    def reference_hits(self):
-        if self._ref is None:
-            o, d = self.rays
-            if self.reference == "sphere":
-                self._ref = sphere_hits(o, d)
-            elif self.reference == "plane":
-                self._ref = plane_hits(o, d)
-            else:
-                self._ref = accurate_hits(self.scene, o, d, TracerSettings(**ACCURATE))
-        return self._ref
-
-
-def primary_rays(scene):
-    """Rays through pixel centres, as float64 arrays."""
-    s = scene.sensors()[0]
-    w, h = (int(v) for v in s.film().crop_size())
-    idx = dr.arange(mi.UInt32, w * h)
-    pos = mi.Vector2f(mi.Float(idx % w) + 0.5, mi.Float(idx // w) + 0.5) / mi.Vector2f(w, h)
-    ray, _ = s.sample_ray(0.0, 0.5, pos, mi.Point2f(0.5))
-    o = np.stack([np.array(c, np.float64) for c in (ray.o.x, ray.o.y, ray.o.z)], 1)
-    d = np.stack([np.array(c, np.float64) for c in (ray.d.x, ray.d.y, ray.d.z)], 1)
-    return o, d / np.linalg.norm(d, axis=1, keepdims=True)
-
-
-def sphere_hits(o, d):
-    """The unit sphere's float64 closed form (the extremes study's), its normals and the rays
-    whose closest approach is clear of the surface."""
-    t = sphere_t(o, d, np.zeros(3), 1.0)
-    n = o + np.nan_to_num(t, posinf=0)[:, None] * d
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
-    return t, n, sphere_clear(o, d, np.zeros(3), 1.0)
-
-
-def plane_hits(o, d):
-    t = plane_t(o, d, [0.0, 1.0, 0.0], 0.0)
-    return t, np.tile([0.0, 1.0, 0.0], (len(o), 1)), np.ones(len(o), bool)
-
-
-def accurate_hits(scene, o, d, settings):
-    """mitsdf itself at high-accuracy settings: a convergence reference, every ray counted."""
-    t, n, _ = hits_and_steps(scene, o, d, settings)
-    return t, n, np.ones(len(o), bool)
 
 
 # ---- measuring -------------------------------------------------------------------------------
-
-def render(scene, integrator):
-    img = mi.render(scene, integrator=integrator, seed=0, spp=1)
-    dr.eval(img)
-    dr.sync_thread()
-    return np.array(img)
-
-
-def timed(fn, runs):
-    """Median ms of ``runs`` calls of ``fn`` after one warm-up call (trace and compile)."""
-    return timed_together({"fn": fn}, runs)["fn"]
-
-
-def timed_together(fns, runs):
-    """``timed`` of each of ``fns`` (name -> function), their runs interleaved, so that a
-    ratio of two of them is not skewed by the machine's load drifting between them."""
-    for fn in fns.values():
-        fn()                               # warm-up: trace and compile
-    times = {name: [] for name in fns}
-    for _ in range(runs):
-        for name, fn in fns.items():
-            t0 = time.perf_counter()
-            fn()
-            times[name].append((time.perf_counter() - t0) * 1e3)
-    return {name: statistics.median(t) for name, t in times.items()}
-
 
 def measure(work, settings, runs, reference_image):
     integ = work.integrator(settings)
@@ -380,130 +219,6 @@ def recompiles_on_edit(work, integ):
     return out
 
 
-def peers(res, runs):
-    rows = {}
-    analytic = sphere_workload("analytic", res)
-    integ = analytic.integrator(TracerSettings())
-    ref_img = render(analytic.scene, integ)
-    renders = {}
-    for kind in ("analytic", "sdf", "sdf_traced", "grid64", "grid128"):
-        work = (analytic if kind == "analytic" else
-                sphere_workload("sdf" if kind == "sdf_traced" else kind, res))
-        integ = work.integrator(TracerSettings(closed_form=kind != "sdf_traced"))
-        renders[kind] = functools.partial(render, work.scene, integ)
-        img = renders[kind]()
-        rows[kind] = {"rmse_vs_analytic": float(np.sqrt(np.mean((img - ref_img) ** 2)))}
-    # The three renders of one sphere interleaved (their ratios are the targets); the grids,
-    # each several times slower, on their own: interleaved with them, the sphere's renders
-    # ran 40% slower (6.6 against 4.6 ms), their caches evicted.
-    spheres = ("analytic", "sdf", "sdf_traced")
-    times = timed_together({k: renders[k] for k in spheres}, runs)
-    times.update({k: timed(renders[k], runs) for k in renders if k not in spheres})
-    for kind, ms in times.items():
-        rows[kind]["ms"] = ms
-    from mitsdf_studies.numpy_peer import render_sphere
-    np_runs = 1 if runs <= 2 else 3
-    args = dict(width=res, height=res, radius=1.0, albedo=ALBEDO, ambient=0.05,
-                light_dir=LIGHT["direction"], irradiance=LIGHT["irradiance"], **SPHERE_CAM)
-    ms = timed(lambda: render_sphere(**args), np_runs)
-    img = render_sphere(**args)
-    rows["numpy"] = {"ms": ms, "rmse_vs_analytic": float(np.sqrt(np.mean((img - ref_img[:, :, :3]) ** 2)))}
-    return rows
-
-
-def path_peer(size, spp, runs):
-    """``sdf_path`` on the Cornell box with SDF spheres and box against Mitsuba's ``path`` on
-    the native one: same image size, spp, depth and seed."""
-    from mitsdf_studies.cornell import cornell_box
-    rows = {}
-    # prb and sdf_path on the native box split the ratio into what a Python path tracer
-    # costs and what the SDF shapes cost.
-    for name, sdf, integrator in (("path", False, "path"), ("prb", False, "prb"),
-                                  ("sdf_path native", False, "sdf_path"),
-                                  ("sdf_path", True, "sdf_path")):
-        scene = mi.load_dict(cornell_box(sdf, {"type": integrator, "max_depth": 5}, size=size))
-
-        def frame():
-            dr.eval(mi.render(scene, spp=spp, seed=0))
-            dr.sync_thread()
-        rows[name] = {"ms": timed(frame, runs)}
-    rows["meta"] = {"size": size, "spp": spp, "max_depth": 5}
-    return rows
-
-
-def gradient_cost(res, runs):
-    """A gradient render (primal + reverse mode) of the one-sphere workload against its primal
-    render, through sdf_phong, and the process's peak memory after each (ru_maxrss)."""
-    import resource
-    work = sphere_workload("sdf", res)
-    integ = work.integrator(TracerSettings())
-    params = mi.traverse(work.scene)
-    key = "s.radius"
-
-    def primal():
-        dr.eval(mi.render(work.scene, integrator=integ, seed=0, spp=1))
-        dr.sync_thread()
-
-    def gradient():
-        dr.enable_grad(params[key])
-        params.update()
-        img = mi.render(work.scene, params, integrator=integ, seed=0, spp=1)
-        dr.backward(dr.mean(img, axis=None))
-        g = dr.grad(params[key])
-        dr.eval(g)
-        dr.sync_thread()
-        dr.disable_grad(params[key])
-        params.update()
-
-    peak = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # noqa: E731
-    primal_ms = timed(primal, runs)
-    primal_peak = peak()
-    gradient_ms = timed(gradient, runs)
-    return {"res": res, "param": key, "primal_ms": primal_ms, "gradient_ms": gradient_ms,
-            "peak_mb_after_primal": primal_peak, "peak_mb_after_gradient": peak()}
-
-
-def threads(work, runs):
-    """ms per frame with 1 thread, and with each doubling up to Dr.Jit's thread count."""
-    out = {}
-    integ = work.integrator(TracerSettings())
-    before = dr.thread_count()
-    counts = [1]
-    while counts[-1] * 2 < before:
-        counts.append(counts[-1] * 2)
-    for n in sorted(set(counts) | {before}):
-        dr.set_thread_count(n)
-        out[str(n)] = timed(lambda: render(work.scene, integ), runs)
-    dr.set_thread_count(before)
-    return out
-
-
-def profile(size, runs):
-    """The full scene's time by part: the same frame with shadows off, hard and soft, and
-    without each SDF shape (shadows off)."""
-    text = showcase_xml()
-    ids = re.findall(r'<shape type="sdf_[a-z]+" id="([a-z]+)">', text)
-    out = {}
-
-    def frame(xml, shadows):
-        scene = load_showcase(xml, *size)
-        integ = mi.load_dict({"type": "sdf_phong", "shadows": shadows, "fog_density": 2e-4,
-                              "ambient": {"type": "rgb", "value": [0.08, 0.08, 0.1]}})
-        return timed(lambda: render(scene, integ), runs)
-
-    for shadows in ("none", "hard", "soft"):
-        out[f"all shapes, shadows {shadows}"] = frame(text, shadows)
-    for sid in ids:
-        pruned = re.sub(r'<shape type="sdf_[a-z]+" id="%s">.*?</shape>' % sid, "", text, flags=re.S)
-        out[f"without {sid}, shadows none"] = frame(pruned, "none")
-    bare = text
-    for sid in ids:
-        if sid != "floor":
-            bare = re.sub(r'<shape type="sdf_[a-z]+" id="%s">.*?</shape>' % sid, "", bare, flags=re.S)
-    out["floor and sky only, shadows none"] = frame(bare, "none")
-    return out
-
-
 # (name, comparison, limit) of the study's targets; results["targets"] holds each one's
 # measured value, and the report says which are met.
 TARGETS = [
@@ -607,11 +322,6 @@ def meta(tiny, out, **config):
             "mitsuba": mi.__version__, "drjit": dr.__version__,
             "accurate": ACCURATE, "defaults": dataclasses.asdict(TracerSettings()), "simd_width": SIMD_WIDTH,
             **config}
-
-
-def progress(label):
-    sys.stderr.write(f"\rbench: {label[:70]:<70}")
-    sys.stderr.flush()
 
 
 def plots(results, out):

@@ -12,18 +12,18 @@ from mitsdf.tracer import TracerSettings
 
 
 def _cases(tiny):
-    from mitsdf_studies import bench, many   # after a variant is set (they read mi.* types)
+    from mitsdf_studies import many, workloads   # after a variant is set (they read mi.* types)
     full = (128, 72) if tiny else (1280, 720)
     yield "1 sphere, sdf_phong, 8x8", mi.load_dict(many.grid(1, True, 8), parallel=False), None
     yield ("1 sphere, sdf_path, 8x8",
            mi.load_dict(many.grid(1, True, 8, {"type": "sdf_path"}), parallel=False), None)
     for w, h in ((16, 9), full):
-        work = bench.full_scene_workload(w, h)
+        work = workloads.full_scene_workload(w, h)
         yield f"full scene, {w}x{h}", work.scene, work.integrator(TracerSettings())
 
 
 def run(runs=7, tiny=False):
-    from mitsdf_studies.bench import timed
+    from mitsdf_studies.timing import timed
     rows = []
     for name, scene, integ in _cases(tiny):
         integ = integ or scene.integrator()

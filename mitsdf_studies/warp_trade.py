@@ -81,7 +81,7 @@ def _derivatives(scene, weights, runs):
         dr.disable_grad(params[KEY])
         params.update()
 
-    from mitsdf_studies.bench import timed   # (bench imports this module)
+    from mitsdf_studies.timing import timed
     fwd_ms = timed(forward, runs)
     rev_ms = timed(reverse, runs)
     return out["value"], fwd_ms, rev_ms
