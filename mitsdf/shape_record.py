@@ -57,8 +57,8 @@ def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix,
     """The record of a shape, and its world bounding-box corners (the carrier's vertices).
 
     ``param_spec``: (name, Dr.Jit type, value) of the primitive's parameters, in a fixed order;
-    ``local_bounds``: ("box", lo, hi) or ("slab", unit normal, offset) of the undistorted
-    primitive; ``matrix``: to_world as 4x4 Python floats; ``distortion``: a ``Distortion``;
+    ``local_bounds``: ("box", lo, hi), ("slab", unit normal, offset) or ("all",) (unbounded)
+    of the undistorted primitive; ``matrix``: to_world as 4x4 Python floats; ``distortion``: a ``Distortion``;
     ``uv``: the parameterisation uv(q, params) -> (uv, dp_du, dp_dv) in the local frame, or
     None (the shape has none: its hits get uv = 0). Values it reads beyond the distance's
     (e.g. the plane's ``uv_scale``) belong in ``param_spec``. ``sources``: the traversable
@@ -185,6 +185,13 @@ def _bounds(local_bounds, distortion, center):
     """Kernel specs of the clipping bound and the soft-shadow bound, and the box corners."""
     kind, *data = local_bounds
     c = list(center)
+    if kind == "all":
+        # Unbounded (a user's function without bounds): a slab of infinite width, which the
+        # query and the broad phase trace for every ray, as they do a distorted plane. The
+        # carrier marks the centre.
+        bound = [("bound_normal", mi.Vector3f, [0.0, 1.0, 0.0]), ("bound_lo", mi.Float, -math.inf),
+                 ("bound_hi", mi.Float, math.inf)]
+        return bound, [], [c] * 8
     if kind == "box":
         lo, hi = distortion.preimage_box(*data)
         # Pad so that a ray enters the bounds clearly outside a surface that touches them.

@@ -1,12 +1,12 @@
 """ShapeTable: a scene's SDF shapes grouped into families whose kernel values are gathered by
 index, so that the kernel's size depends on the kinds of shape in a scene, not on their count.
 
-A *family* is the set of a scene's shapes that one compiled path can trace: same primitive,
-same enabled distortion stages (and distorted axes), same closed form and parameterisation.
-Its shapes' record values (parameters, transform, centre, 1/L, distortion coefficients,
-bounds) are stacked into arrays of one entry per shape; ``Family.gather(i)`` returns a
-``ShapeRecord`` whose values are gathered at the per-lane index ``i``, which every kernel-layer
-function (``mitsdf.shape_trace``) traces like a single shape's record.
+A *family* is the set of a scene's shapes that one compiled path can trace: same primitive (the
+same distance function), same enabled distortion stages (and distorted axes), same closed form
+and parameterisation. Its shapes' record values (parameters, transform, centre, 1/L, distortion
+coefficients, bounds) are stacked into arrays of one entry per shape; ``Family.gather(i)``
+returns a ``ShapeRecord`` whose values are gathered at the per-lane index ``i``, which every
+kernel-layer function (``mitsdf.shape_trace``) traces like a single shape's record.
 
 The stacked values are kept as NumPy arrays and become Dr.Jit arrays afresh at each use:
 Dr.Jit orders a kernel's inputs by their creation, so arrays made once, at some render, would
@@ -25,8 +25,11 @@ from mitsdf.shape_record import bounds_of
 
 
 def family_key(record):
+    # The distance function itself, not only the plugin: one plugin makes one function per
+    # value of its integer parameters (a fractal's iterations; SDFShape.kernels), and a family
+    # is traced with its first member's.
     d = record.distortion
-    return (record.kind, d.distorted, d.axes if not d.identity else "",
+    return (record.kind, record.distance, d.distorted, d.axes if not d.identity else "",
             d.remap is not None, record.exact is not None, record.bound[0])
 
 

@@ -38,28 +38,13 @@ abs(a_i) (the box scaled about its centre through the hit point), so uv stays in
 import mitsuba as mi
 
 from mitsdf import intersections, parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, SDFShape
+from mitsdf.plugins.sdf_shape import Param, by_name, sdf_class
 
-
-class SDFBox(SDFShape):
-    # The module docstring is the plugin's reference; help() on the class shows it too.
-    __doc__ = __doc__
-
-    PARAMS = (Param("half_extents", "vector", [1.0, 1.0, 1.0], positive=True),)
-
-    @staticmethod
-    def distance(q, params):
-        return primitives.box(q, params["half_extents"])
-
-    exact_intersection = staticmethod(intersections.box)  # undistorted: closed form
-
-    @staticmethod
-    def uv(q, params):
-        return parameterisations.box(q, params["half_extents"])
-
-    def local_bounds(self, values):
-        b = values["half_extents"]
-        return "box", [-v for v in b], list(b)
-
+SDFBox = sdf_class(
+    "sdf_box", primitives.box,
+    params=(Param("half_extents", "vector", [1.0, 1.0, 1.0], positive=True),),
+    bounds=lambda v: ([-x for x in v["half_extents"]], v["half_extents"]),
+    exact=by_name(intersections.box),  # undistorted: closed form
+    uv=parameterisations.box, doc=__doc__)
 
 mi.register_shape("sdf_box", SDFBox)

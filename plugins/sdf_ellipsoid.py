@@ -27,28 +27,13 @@ that of the direction of q / radii.
 import mitsuba as mi
 
 from mitsdf import intersections, parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, SDFShape
+from mitsdf.plugins.sdf_shape import Param, by_name, sdf_class
 
-
-class SDFEllipsoid(SDFShape):
-    # The module docstring is the plugin's reference; help() on the class shows it too.
-    __doc__ = __doc__
-
-    PARAMS = (Param("radii", "vector", [1.0, 1.0, 1.0], positive=True),)
-
-    @staticmethod
-    def distance(q, params):
-        return primitives.ellipsoid(q, params["radii"])
-
-    exact_intersection = staticmethod(intersections.ellipsoid)  # undistorted: closed form
-
-    @staticmethod
-    def uv(q, params):
-        return parameterisations.ellipsoid(q, params["radii"])
-
-    def local_bounds(self, values):
-        r = values["radii"]
-        return "box", [-v for v in r], list(r)
-
+SDFEllipsoid = sdf_class(
+    "sdf_ellipsoid", primitives.ellipsoid,
+    params=(Param("radii", "vector", [1.0, 1.0, 1.0], positive=True),),
+    bounds=lambda v: ([-x for x in v["radii"]], v["radii"]),
+    exact=by_name(intersections.ellipsoid),  # undistorted: closed form
+    uv=parameterisations.ellipsoid, doc=__doc__)
 
 mi.register_shape("sdf_ellipsoid", SDFEllipsoid)

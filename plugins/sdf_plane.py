@@ -32,44 +32,45 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf import intersections, parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, SDFShape
+from mitsdf.plugins.sdf_shape import Param, by_name, sdf_class
 from mitsdf.props import fail
 
 
-class SDFPlane(SDFShape):
-    # The module docstring is the plugin's reference; help() on the class shows it too.
-    __doc__ = __doc__
+def _distance(q, normal, offset, uv_scale):
+    inv_norm = dr.rsqrt(dr.squared_norm(normal))
+    return primitives.plane(q, normal * inv_norm, offset * inv_norm)
 
-    PARAMS = (Param("normal", "vector", [0.0, 1.0, 0.0]), Param("offset", "float", 0.0),
-              Param("uv_scale", "float", 1.0, positive=True, differentiable=False))
+
+def _uv(q, normal, offset, uv_scale):
+    return parameterisations.plane(q, normal * dr.rsqrt(dr.squared_norm(normal)), uv_scale)
+
+
+def _unit(n):
+    norm = math.sqrt(sum(v * v for v in n))
+    return [v / norm for v in n], norm
+
+
+class SDFPlane(sdf_class(
+        "sdf_plane", _distance,
+        params=(Param("normal", "vector", [0.0, 1.0, 0.0]), Param("offset", "float", 0.0),
+                Param("uv_scale", "float", 1.0, positive=True, differentiable=False)),
+        bounds=None, exact=by_name(intersections.plane),  # undistorted: closed form
+        uv=_uv)):
+    # The plane has what a box-bounded primitive has not: a slab for bounds, a tighter
+    # Lipschitz bound, and a check between parameters.
+    __doc__ = __doc__
 
     def validate(self, values):
         if math.sqrt(sum(v * v for v in values["normal"])) == 0.0:
             fail(self.plugin, "normal", "must not be the zero vector")
 
-    @staticmethod
-    def distance(q, params):
-        n = params["normal"]
-        inv_norm = dr.rsqrt(dr.squared_norm(n))
-        return primitives.plane(q, n * inv_norm, params["offset"] * inv_norm)
-
-    @staticmethod
-    def uv(q, params):
-        n = params["normal"]
-        return parameterisations.plane(q, n * dr.rsqrt(dr.squared_norm(n)), params["uv_scale"])
-
     def lipschitz_bound(self, distortion, values):
         # The plane's distance is linear in q: a tighter bound than the map's (mitsdf.domain).
-        n = values["normal"]
-        norm = math.sqrt(sum(v * v for v in n))
-        return distortion.lipschitz(linear_normal=[v / norm for v in n])
+        return distortion.lipschitz(linear_normal=_unit(values["normal"])[0])
 
     def local_bounds(self, values):
-        n = values["normal"]
-        norm = math.sqrt(sum(v * v for v in n))
-        return "slab", [v / norm for v in n], values["offset"] / norm
-
-    exact_intersection = staticmethod(intersections.plane)  # undistorted: closed form
+        n, norm = _unit(values["normal"])
+        return "slab", n, values["offset"] / norm
 
 
 mi.register_shape("sdf_plane", SDFPlane)

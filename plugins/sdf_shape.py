@@ -40,13 +40,15 @@ gives Python no access to a group's shapes, so its instances would render nothin
 ``mitsdf render`` refuses such a file; ``mitsdf.ray_intersect`` warns about such a scene.
 """
 
+import math
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
 from mitsdf.domain import Distortion
 from mitsdf.props import (ParameterError, check_finite, check_value, fail, read_float,
-                          read_string, read_transform, read_vector, reject_unknown)
+                          read_int, read_string, read_transform, read_vector, reject_unknown)
 from mitsdf.query import sdf_interaction, shape_changed, track
 from mitsdf.shape_record import make_record
 from mitsdf.tracer import TracerSettings
@@ -58,15 +60,22 @@ REMAP = ("remap_gamma", "remap_delta", "remap_epsilon")
 
 
 class Param:
-    """A primitive parameter: ``kind`` is "float" or "vector"; ``differentiable``: whether
-    ``mi.traverse`` exposes it as differentiable (geometric parameters are)."""
+    """A primitive parameter: ``kind`` is "float", "vector" or "integer"; ``differentiable``:
+    whether ``mi.traverse`` exposes it as differentiable (geometric parameters are).
+
+    An integer (a loop count: a fractal's iterations) is not a kernel value but part of the
+    kernel: the distance is traced with it as a Python int (an unrolled loop, which reverse-mode
+    normals can differentiate, where a symbolic loop could not), so each value compiles its own
+    kernel and is its own broad-phase family. It is not traversable (change it by reloading)."""
 
     def __init__(self, name, kind, default, positive=False, differentiable=True):
         self.name, self.kind, self.default, self.positive = name, kind, default, positive
         self.differentiable = differentiable
-        self.type = mi.Float if kind == "float" else mi.Vector3f
+        self.type = {"float": mi.Float, "vector": mi.Vector3f, "integer": int}[kind]
 
     def read(self, props, plugin):
+        if self.kind == "integer":
+            return read_int(props, plugin, self.name, self.default, 1 if self.positive else 0)
         reader = read_float if self.kind == "float" else read_vector
         return reader(props, plugin, self.name, self.default, self.positive)
 
@@ -81,39 +90,68 @@ def _scalars(value):
 
 
 class SDFShape(mi.Mesh):
-    """Base class of the SDF shape plugins: a primitive subclass sets ``PARAMS`` and provides
-    ``distance``, ``local_bounds`` and optionally ``uv``, ``exact_intersection`` and
-    ``validate``."""
+    """Base class of the SDF shape plugins. A primitive is a class made by ``sdf_class`` (the
+    built-in primitives' and ``mitsdf.register_sdf``'s alike), which sets the attributes below;
+    a subclass may override ``local_bounds``, ``lipschitz_bound`` and ``validate``."""
 
-    PARAMS = ()   # the primitive's parameters (tuple of Param)
-
-    # ---- what a primitive provides ---------------------------------------------------------
-    @staticmethod
-    def distance(q, params):
-        """Signed distance (exact or bound, 1-Lipschitz) in the primitive's frame."""
-        raise NotImplementedError
-
-    def local_bounds(self, values):
-        """("box", lo, hi) or ("slab", unit normal, offset): where the surface lies, in the
-        primitive's frame, as Python floats."""
-        raise NotImplementedError
-
-    # Optional exact(o, d, params) -> (t_in, t_out) of the undistorted primitive (see
-    # mitsdf.intersections), used where the tracer setting closed_form is on.
-    exact_intersection = None
-
-    def lipschitz_bound(self, distortion, values):
-        """The Lipschitz bound of the distance after the distortion (the step divides by it);
-        a primitive may know a tighter one than the map's own."""
-        return distortion.lipschitz()
-
-    # Optional uv(q, params) -> (uv, dp_du, dp_dv): the undistorted primitive's surface
+    PARAMS = ()        # the primitive's parameters (tuple of Param)
+    # distance(q, **params): the signed distance (exact, or a bound whose Lipschitz factor is
+    # LIPSCHITZ) at the point q of the primitive's frame; integers come as Python ints.
+    FUNCTION = None
+    BOUNDS = None      # bounds(values) -> (lo, hi) in the primitive's frame; None: unbounded
+    LIPSCHITZ = 1.0    # the distance's Lipschitz bound: a float or a callable of the values
+    # Optional exact(o, d, **params) -> (t_in, t_out) of the undistorted primitive (see
+    # mitsdf.intersections; NaN where the line misses), used where closed_form is on.
+    EXACT = None
+    # Optional uv(q, **params) -> (uv, dp_du, dp_dv): the undistorted primitive's surface
     # parameterisation at q, derivatives in the primitive's frame (mitsdf.parameterisations).
     # Without one, hits get uv = 0.
-    uv = None
+    UV = None
+
+    # ---- what the record is made of --------------------------------------------------------
+    def local_bounds(self, values):
+        """("box", lo, hi), ("slab", unit normal, offset) or ("all",): where the surface lies,
+        in the primitive's frame, as Python floats."""
+        bounds = type(self).BOUNDS
+        if bounds is None:
+            return ("all",)
+        try:
+            lo, hi = bounds(values)
+            lo, hi = [float(v) for v in lo], [float(v) for v in hi]
+            assert len(lo) == len(hi) == 3
+        except Exception as e:
+            fail(self.plugin, "bounds", f"could not be made: the bounds of the parameters "
+                 f"{values} must be two 3-sequences lo, hi ({type(e).__name__}: {e})")
+        if not all(math.isfinite(v) for v in lo + hi) or any(a > b for a, b in zip(lo, hi)):
+            fail(self.plugin, "bounds", f"must be finite with lo <= hi (got lo={lo}, hi={hi})")
+        return "box", lo, hi
+
+    def lipschitz_bound(self, distortion, values):
+        """The Lipschitz bound of the distance after the distortion (the step divides by it):
+        the map's times the primitive's; a primitive may know a tighter one."""
+        L = type(self).LIPSCHITZ
+        L = float(L(values)) if callable(L) else float(L)
+        if not (math.isfinite(L) and L > 0):
+            fail(self.plugin, "lipschitz", f"must be finite and > 0 (got {L})")
+        return distortion.lipschitz() * L
 
     def validate(self, values):
         """Checks between parameters (each is already finite, and > 0 where declared)."""
+
+    @classmethod
+    def kernels(cls, integers):
+        """(distance, exact, uv) in the record's form f(q, params) (``mitsdf.shape_record``),
+        with the integer parameters ``integers`` (a tuple of (name, value)) bound. Made once
+        per class and integers: a family (``mitsdf.shape_table``) is the shapes whose record
+        holds the same function."""
+        cache = cls.__dict__.get("_kernels")
+        if cache is None:
+            cache = {}
+            setattr(cls, "_kernels", cache)
+        if integers not in cache:
+            cache[integers] = (_bind(cls.FUNCTION, 1, integers), _bind(cls.EXACT, 2, integers),
+                               _bind(cls.UV, 1, integers))
+        return cache[integers]
 
     # ---- construction ---------------------------------------------------------------------
     def __init__(self, props):
@@ -127,6 +165,8 @@ class SDFShape(mi.Mesh):
             if name in props:
                 fail(plugin, name, f"is not supported by SDF shapes ({why})")
         values = {p.name: p.read(props, plugin) for p in self.PARAMS}
+        self.integers = tuple((p.name, values[p.name]) for p in self.PARAMS
+                              if p.kind == "integer")
         self.validate(values)
         values["center"] = read_vector(props, plugin, "center", [0, 0, 0])
         alpha = read_float(props, plugin, "distort_alpha", 0.0)
@@ -144,7 +184,8 @@ class SDFShape(mi.Mesh):
 
         # The traversable parameters, edited in place by mi.traverse; the kernels read the
         # record made from them by _update.
-        self.params = {p.name: p.type(values[p.name]) for p in self.PARAMS}
+        self.params = {p.name: p.type(values[p.name]) for p in self.PARAMS
+                       if p.kind != "integer"}
         self.params["center"] = mi.Point3f(values["center"])
         self.params["to_world"] = read_transform(props, plugin)
         for k in ("distort_alpha", "distort_beta") + (REMAP if remap is not None else ()):
@@ -190,8 +231,10 @@ class SDFShape(mi.Mesh):
     # ---- derived state, recomputed on every edit ------------------------------------------
     def _values(self):
         """The traversable parameters as Python floats, checked one by one."""
-        values = {}
+        values = dict(self.integers)
         for p in self.PARAMS:
+            if p.kind == "integer":
+                continue
             values[p.name] = check_value(self.plugin, p.name, _scalars(self.params[p.name]),
                                          p.positive)
         for name, value in self.params.items():
@@ -214,10 +257,11 @@ class SDFShape(mi.Mesh):
         distortion = Distortion(values["distort_alpha"], values["distort_beta"], self.axes, remap,
                                 distorted=dr.grad_enabled(self.params["distort_alpha"],
                                                           self.params["distort_beta"]))
-        spec = [(p.name, p.type, values[p.name]) for p in self.PARAMS]
+        spec = [(p.name, p.type, values[p.name]) for p in self.PARAMS if p.kind != "integer"]
+        distance, exact, uv = type(self).kernels(self.integers)
         self.record, corners = make_record(
-            self.plugin, type(self).distance, type(self).exact_intersection, spec,
-            self.local_bounds(values), values["center"], matrix, distortion, type(self).uv,
+            self.plugin, distance, exact, spec, self.local_bounds(values), values["center"],
+            matrix, distortion, uv,
             sources=self.params, lipschitz=self.lipschitz_bound(distortion, values))
         self._set_carrier([v for p in corners for v in p])
         self._applied = values
@@ -285,6 +329,50 @@ class SDFShape(mi.Mesh):
         if d.remap is not None:
             extra += f", remap(gamma, delta, epsilon={d.remap})"
         return f"{type(self).__name__}[{vals}, center={values['center']}{extra}]"
+
+
+def _bind(fn, points, integers):
+    """``fn(*points, **integers, **params)`` as the record's ``f(*points, params)``."""
+    if fn is None:
+        return None
+    fixed = dict(integers)
+    if points == 1:
+        return lambda q, params: fn(q, **fixed, **params)
+    return lambda o, d, params: fn(o, d, **fixed, **params)
+
+
+def by_name(fn):
+    """A function of the record's form f(o, d, params) (``mitsdf.intersections``) as one of
+    keyword parameters, f(o, d, **params)."""
+    return lambda o, d, **params: fn(o, d, params)
+
+
+def class_name(plugin):
+    """"sdf_box" -> "SDFBox", "my_gear" -> "MyGear"."""
+    parts = plugin.split("_")
+    head = "SDF" if parts[0].lower() == "sdf" else parts[0].title()
+    return head + "".join(p.title() for p in parts[1:])
+
+
+def sdf_class(name, distance, params, bounds, lipschitz=1.0, uv=None, exact=None, doc=None):
+    """The plugin class (an ``SDFShape`` subclass) of the distance function ``distance(q,
+    **params)``, for the plugin ``name``: how every mitsdf primitive is made, the built-in
+    ones and ``mitsdf.register_sdf``'s. ``params``: a sequence of ``Param``; ``bounds``: a
+    (lo, hi) pair, a callable of the parameter values (Python numbers) returning one, or None
+    (unbounded); ``lipschitz``: a float or a callable of the values; ``uv``, ``exact``: as
+    ``SDFShape.UV`` and ``SDFShape.EXACT``; ``doc``: the plugin's reference. Registering it
+    with Mitsuba is the caller's."""
+    if bounds is not None and not callable(bounds):
+        pair = bounds
+        bounds = lambda values: pair  # noqa: E731  (a constant box)
+    attrs = {"PARAMS": tuple(params), "FUNCTION": staticmethod(distance),
+             "BOUNDS": None if bounds is None else staticmethod(bounds),
+             "LIPSCHITZ": staticmethod(lipschitz) if callable(lipschitz) else float(lipschitz),
+             "UV": None if uv is None else staticmethod(uv),
+             "EXACT": None if exact is None else staticmethod(exact),
+             "__doc__": doc if doc is not None else distance.__doc__,
+             "__module__": getattr(distance, "__module__", __name__)}
+    return type(class_name(name), (SDFShape,), attrs)
 
 
 def _det3(a):

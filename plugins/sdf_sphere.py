@@ -30,28 +30,13 @@ undistorted sphere's angles at the hit point).
 import mitsuba as mi
 
 from mitsdf import intersections, parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, SDFShape
+from mitsdf.plugins.sdf_shape import Param, by_name, sdf_class
 
-
-class SDFSphere(SDFShape):
-    # The module docstring is the plugin's reference; help() on the class shows it too.
-    __doc__ = __doc__
-
-    PARAMS = (Param("radius", "float", 1.0, positive=True),)
-
-    @staticmethod
-    def distance(q, params):
-        return primitives.sphere(q, params["radius"])
-
-    exact_intersection = staticmethod(intersections.sphere)  # undistorted: closed form
-
-    @staticmethod
-    def uv(q, params):
-        return parameterisations.sphere(q, params["radius"])
-
-    def local_bounds(self, values):
-        r = values["radius"]
-        return "box", [-r] * 3, [r] * 3
-
+SDFSphere = sdf_class(
+    "sdf_sphere", primitives.sphere,
+    params=(Param("radius", "float", 1.0, positive=True),),
+    bounds=lambda v: ([-v["radius"]] * 3, [v["radius"]] * 3),
+    exact=by_name(intersections.sphere),  # undistorted: closed form
+    uv=parameterisations.sphere, doc=__doc__)
 
 mi.register_shape("sdf_sphere", SDFSphere)

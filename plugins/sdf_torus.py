@@ -26,27 +26,22 @@ xz-plane. Distorted, uv is that of the torus of the same ring whose tube passes 
 import mitsuba as mi
 
 from mitsdf import parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, SDFShape
+from mitsdf.plugins.sdf_shape import Param, sdf_class
 
 
-class SDFTorus(SDFShape):
-    # The module docstring is the plugin's reference; help() on the class shows it too.
-    __doc__ = __doc__
+def _bounds(v):
+    R, r = v["major_radius"], v["minor_radius"]
+    return [-(R + r), -r, -(R + r)], [R + r, r, R + r]
 
-    PARAMS = (Param("major_radius", "float", 1.0, positive=True),
-              Param("minor_radius", "float", 0.25, positive=True))
 
-    @staticmethod
-    def distance(q, params):
-        return primitives.torus(q, params["major_radius"], params["minor_radius"])
+def _uv(q, major_radius, minor_radius):
+    return parameterisations.torus(q, major_radius)
 
-    @staticmethod
-    def uv(q, params):
-        return parameterisations.torus(q, params["major_radius"])
 
-    def local_bounds(self, values):
-        R, r = values["major_radius"], values["minor_radius"]
-        return "box", [-(R + r), -r, -(R + r)], [R + r, r, R + r]
-
+SDFTorus = sdf_class(
+    "sdf_torus", primitives.torus,
+    params=(Param("major_radius", "float", 1.0, positive=True),
+            Param("minor_radius", "float", 0.25, positive=True)),
+    bounds=_bounds, uv=_uv, doc=__doc__)
 
 mi.register_shape("sdf_torus", SDFTorus)

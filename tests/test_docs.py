@@ -25,7 +25,10 @@ def test01_plugin_docstring_renders_and_has_an_example(path):
         "report_level": 2, "halt_level": 5, "warning_stream": warnings})
     assert warnings.getvalue() == "", warnings.getvalue()
     classes = [n for n in tree.body if isinstance(n, ast.ClassDef) and n.name != "Param"]
-    assert classes, path
+    # A primitive's class may be made by the factory: SDFBox = sdf_class(...)
+    made = [n for n in tree.body if isinstance(n, ast.Assign) and isinstance(n.value, ast.Call)
+            and getattr(n.value.func, "id", "") == "sdf_class"]
+    assert classes or made, path
     if "mi.register_" in open(path).read():
         assert ".. code-block:: xml" in doc
 

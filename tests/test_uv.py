@@ -216,7 +216,7 @@ def test05_uv_scale_is_a_checked_parameter():
 # ---- (3) a checkerboard on sdf_sphere renders as on Mitsuba's sphere ------------------------
 class NoUVSphere(SDFSphere):
     """sdf_sphere as it was before uv: every hit at uv = 0."""
-    uv = None
+    UV = None
 
 
 mi.register_shape("test_sdf_sphere_no_uv", NoUVSphere)
