@@ -1,7 +1,8 @@
 """mitsdf: signed-distance-function shapes as Mitsuba 3 plugins, sphere-traced with Dr.Jit.
 
 ``import mitsdf`` after ``mi.set_variant(...)`` registers every mitsdf plugin for that variant;
-call ``mitsdf.register()`` again after switching variants. The variants served are
+call ``mitsdf.register()`` again after switching variants (it registers the shapes made by
+``mitsdf.register_sdf`` again too). The variants served are
 ``mitsdf.SUPPORTED`` (``llvm_ad_*`` and ``cuda_ad_*``, each in rgb, spectral and mono); on any
 other, importing or registering raises ``mitsdf.UnsupportedVariant``, which names them.
 """
@@ -23,6 +24,7 @@ if mi.variant() is not None:
 from mitsdf.query import (ray_intersect, ray_intersect_preliminary, ray_test,  # noqa: E402
                           sdf_shapes, soft_shadow)
 from mitsdf.tracer import TracerSettings  # noqa: E402
+from mitsdf.user_sdf import SDFDefinitionError, estimate_lipschitz, register_sdf  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -33,7 +35,8 @@ __version__ = "0.1.0"
 if sys.getrecursionlimit() < 20000:
     sys.setrecursionlimit(20000)
 __all__ = ["register", "ray_intersect", "ray_intersect_preliminary", "ray_test", "soft_shadow",
-           "sdf_shapes", "TracerSettings", "UnusableLLVM", "UnsupportedVariant", "SUPPORTED"]
+           "sdf_shapes", "TracerSettings", "UnusableLLVM", "UnsupportedVariant", "SUPPORTED",
+           "register_sdf", "estimate_lipschitz", "SDFDefinitionError"]
 
 _registered_for = None
 
@@ -87,6 +90,11 @@ def register(variant=None):
     from mitsdf import integrator_check
     integrator_check.install()
     _registered_for = variant
+    # Then the register_sdf shapes, made again on this variant's plugins: the user's, and the
+    # shipped examples (registered through register_sdf on the first import, like a user's).
+    from mitsdf import user_sdf
+    user_sdf.reregister()
+    importlib.import_module("mitsdf.fractals")
 
 
 if mi.variant() is not None:
