@@ -2,8 +2,8 @@
 Dr.Jit distance function, its parameters, bounds and Lipschitz bound. Read them as examples.
 
 - ``sdf_menger``: the Menger sponge (a 1-Lipschitz bound);
-- ``sdf_mandelbulb``: the power-8 Mandelbulb (a distance estimator, not a bound: its safe
-  Lipschitz factor was measured, see ``MANDELBULB_LIPSCHITZ``);
+- ``sdf_mandelbulb``: the power-8 Mandelbulb (a distance estimator, not a bound: see
+  ``MANDELBULB_LIPSCHITZ`` for what was measured of its Lipschitz factor);
 - ``sdf_gyroid``: a gyroid shell clipped to a box.
 
 Each is registered when mitsdf registers its plugins (``import mitsdf``), and again on each
@@ -71,12 +71,15 @@ register_sdf("sdf_menger", menger, params={"size": 1.0, "iterations": 3},
 # ---- the Mandelbulb --------------------------------------------------------------------------
 
 MANDELBULB_BAILOUT = 2.0   # |z| past which a point has escaped
-# The power-8 set lies within |q| < 1.14 (measured); the bounds leave a margin.
+# The power-8 set (8 iterations) lies within |q|_inf < 1.09 (2e6 random points of [-1.5,
+# 1.5]^3, its largest non-escaping one: 1.086); the bounds leave a margin.
 MANDELBULB_EXTENT = 1.2
-# The estimator 0.5 log(r) r / dr is not a bound. Its largest |grad| measured by AD
-# (estimate_lipschitz) in the bounds at power 8, 8 iterations, and the holes it leaves against
-# a run with 8 times smaller steps are in docs/bench/user_sdf.md; 2.0 is the smallest factor
-# tried that left no hole there.
+# The estimator 0.5 log(r) r / dr is not a bound: its largest |grad| measured by AD
+# (estimate_lipschitz) in the bounds is ~4e5, next to the set. docs/bench/user_sdf.md has the
+# holes left at L = 1 to 4 against a run with 16 times smaller steps; that reference does not
+# converge (it disagrees with a run of half its steps on ~10% of its hits), so no factor is
+# shown safe yet: 2.0 is the factor of common Mandelbulb renderers' step (0.5 of the
+# estimate), not a measured bound.
 MANDELBULB_LIPSCHITZ = 2.0
 
 
@@ -102,7 +105,11 @@ def mandelbulb(q, power, iterations):
                                 dr.cos(theta)) + q
         z = dr.select(inside, step, z)
         r = dr.select(inside, dr.norm(z), r)
-    return 0.5 * dr.log(r) * r / dz
+    de = 0.5 * dr.log(r) * r / dz
+    # A point that has not escaped is in the set (as far as these iterations tell): negative,
+    # whatever the sign of log(r) there, so that the surface is the boundary of the points
+    # that escape. |de| is small on both sides of it, so the step there is small.
+    return dr.select(r > MANDELBULB_BAILOUT, de, -dr.abs(de))
 
 
 MANDELBULB_DOC = f"""sdf_mandelbulb: the Mandelbulb, centred on the origin (``mitsdf.fractals``).
@@ -113,8 +120,9 @@ MANDELBULB_DOC = f"""sdf_mandelbulb: the Mandelbulb, centred on the origin (``mi
 ================ ======= ==============================================
 
 Plus the common SDF parameters (see ``sdf_shape``). Distance: the estimator 0.5 log(r) r / dr,
-not a bound; stepped with Lipschitz factor {MANDELBULB_LIPSCHITZ} (measured safe at power 8,
-see ``docs/bench/user_sdf.md``; raise the tracer's ``lipschitz_scale`` for other powers).
+not a bound; stepped with Lipschitz factor {MANDELBULB_LIPSCHITZ} (not shown safe: the holes
+measured at power 8 are in ``docs/bench/user_sdf.md``; the tracer's ``lipschitz_scale`` takes
+smaller steps).
 Bounds: the cube of half-side {MANDELBULB_EXTENT} (the power-8 set; lower powers are larger).
 No uv.
 
@@ -130,9 +138,8 @@ No uv.
 register_sdf("sdf_mandelbulb", mandelbulb, params={"power": 8.0, "iterations": 8},
              bounds=([-MANDELBULB_EXTENT] * 3, [MANDELBULB_EXTENT] * 3),
              lipschitz=MANDELBULB_LIPSCHITZ, doc=MANDELBULB_DOC,
-             # An estimator: its |grad| reaches thousands next to the set (measured by
-             # estimate_lipschitz), no factor is a bound there; MANDELBULB_LIPSCHITZ was
-             # measured by the holes it leaves instead.
+             # An estimator: its |grad| reaches ~4e5 next to the set (estimate_lipschitz),
+             # so no factor that steps at a useful speed passes the check.
              check_lipschitz=False)
 
 

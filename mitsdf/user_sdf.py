@@ -5,10 +5,11 @@
     import drjit as dr, mitsuba as mi
     mi.set_variant("llvm_ad_rgb")
     import mitsdf
+    from mitsdf.primitives import safe_norm    # dr.norm's gradient is NaN at 0
 
     def rounded_box(q, half_extents, rounding):      # q: mi.Vector3f, local frame; Dr.Jit only
         d = dr.abs(q) - half_extents + rounding
-        return dr.norm(dr.maximum(d, 0.0)) + dr.minimum(dr.max(d), 0.0) - rounding
+        return safe_norm(dr.maximum(d, 0.0)) + dr.minimum(dr.max(d), 0.0) - rounding
 
     mitsdf.register_sdf("rounded_box", rounded_box,
                         params={"half_extents": [0.5, 0.4, 0.3], "rounding": 0.1},

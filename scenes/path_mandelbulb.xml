@@ -1,0 +1,36 @@
+<?xml version="1.0"?>
+<!-- Path-traced (sdf_path): the power-8 sdf_mandelbulb (a register_sdf shape, mitsdf/fractals.py) in rough gold on an sdf_plane, under the sky environment map. -->
+<scene version="3.0.0">
+    <default name="width" value="640"/>
+    <default name="height" value="360"/>
+    <default name="spp" value="64"/>
+    <default name="max_depth" value="6"/>
+    <integrator type="sdf_path">
+        <integer name="max_depth" value="$max_depth"/>
+    </integrator>
+    <sensor type="perspective">
+        <float name="fov" value="40"/>
+        <transform name="to_world"><lookat origin="0.8, 2.4, -4.6" target="0, 0.95, 0" up="0, 1, 0"/></transform>
+        <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
+        <film type="hdrfilm">
+            <integer name="width" value="$width"/>
+            <integer name="height" value="$height"/>
+            <rfilter type="gaussian"/>
+        </film>
+    </sensor>
+    <shape type="sdf_mandelbulb" id="bulb">
+        <transform name="to_world"><rotate x="1" angle="-90"/><translate value="0, 1.1, 0"/></transform>
+        <bsdf type="roughconductor">
+            <string name="material" value="Au"/>
+            <float name="alpha" value="0.12"/>
+        </bsdf>
+    </shape>
+    <shape type="sdf_plane" id="floor">
+        <float name="offset" value="0"/>
+        <bsdf type="diffuse"><rgb name="reflectance" value="0.35, 0.37, 0.4"/></bsdf>
+    </shape>
+    <emitter type="envmap">
+        <string name="filename" value="textures/sky.exr"/>
+        <float name="scale" value="1.2"/>
+    </emitter>
+</scene>
