@@ -261,3 +261,72 @@ def test05_rippled_floor_at_grazing_angles(deg, beta):
     facing = np.sum(nn[hit] * d[hit], 1)
     assert (facing < 0).all(), f"{(facing >= 0).sum()} hits with a normal facing along the ray"
     assert steps.max() <= TracerSettings().max_steps
+
+
+def same_crossing(F, o, d, t_lo, t_hi, h, delta):
+    """The first crossing t of F (bisected) and whether it stays *the same crossing* when the
+    surface moves by ``delta`` (per ray) either way: the first crossings t- of F - delta and
+    t+ of F + delta exist, t- <= t <= t+, and F changes sign exactly once on [t-, t+] (a
+    sliver that a move of delta removes, or a move that jumps to another ripple, does not)."""
+    n = len(o)
+    t_hit, keeps = np.full(n, np.inf), np.zeros(n, bool)
+    k = int(np.ceil((t_hi - t_lo).max() / h)) + 2
+    chunk = max(1, int(4e6 // k))
+    for s in range(0, n, chunk):
+        sl = slice(s, min(n, s + chunk))
+        ts = t_lo[sl, None] + h * np.arange(k)[None, :]
+        p = o[sl, None, :] + ts[..., None] * d[sl, None, :]
+        f = F(p.reshape(-1, 3)).reshape(ts.shape)
+        rows = np.arange(ts.shape[0])
+
+        def first(shift):
+            g = f + shift[:, None]
+            cross = (g[:, 1:] <= 0) & (g[:, :-1] > 0)
+            return np.where(cross.any(1), np.argmax(cross, 1), k)
+
+        j0, j_out, j_in = first(np.zeros(len(rows))), first(-delta[sl]), first(delta[sl])
+        flips = np.cumsum(np.concatenate([np.zeros((len(rows), 1), int),
+                                          (np.sign(f[:, 1:]) != np.sign(f[:, :-1]))], 1), 1)
+        found = (j0 < k) & (j_out < k) & (j_in < k)
+        a, b = np.minimum(j_out, k - 1), np.minimum(j_in + 1, k - 1)
+        keeps[sl] = found & (j_out <= j0) & (j0 <= j_in) & (flips[rows, b] - flips[rows, a] == 1)
+        lo = ts[rows, np.minimum(j0, k - 1)]
+        hi = lo + h
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            out = F(o[sl] + mid[:, None] * d[sl]) > 0
+            lo, hi = np.where(out, mid, lo), np.where(out, hi, mid)
+        t_hit[sl] = np.where(j0 < k, 0.5 * (lo + hi), np.inf)
+    return t_hit, keeps
+
+
+@pytest.mark.parametrize("deg", [0.5, 1, 2, 5, 10])
+def test06_seed_floor_from_heights_half_to_two(deg):
+    """Issue 19's setting: the seed's floor (sdf_plane, alpha 6, beta 0.25, all axes) under
+    rays ``deg`` below the horizontal from heights 0.5 to 2, default settings. On the rays
+    whose crossing stays the same when the floor moves by 1e-3 t, and separately by 1e-4 t
+    (the tracer's own tolerance; many more rays qualify at the lowest angles): p99 |dt|/t <=
+    1e-3; on every ray: hit/miss as the float64 field, and no normal facing along the ray."""
+    alpha, beta, n = 6.0, 0.25, 1000
+    rng = np.random.default_rng(19)
+    az = rng.uniform(0, 2 * np.pi, n)
+    el = np.radians(deg)
+    d = np.stack([np.cos(el) * np.cos(az), -np.full(n, np.sin(el)), np.cos(el) * np.sin(az)], 1)
+    height = rng.uniform(0.5, 2.0, n)
+    o = np.stack([rng.uniform(-3, 3, n), height, rng.uniform(-3, 3, n)], 1)
+    F = lambda p: ref.distort(p, alpha, beta)[:, 1]  # noqa: E731
+    t_lo, t_hi = (height - beta - 1e-3) / np.sin(el), (height + beta + 1e-3) / np.sin(el)
+    t, nn, steps = trace([{"type": "sdf_plane", "distort_alpha": alpha, "distort_beta": beta}],
+                         o, d)
+    hit = np.isfinite(t)
+    facing = np.sum(nn[hit] * d[hit], 1)
+    assert (facing < 0).all(), f"{(facing >= 0).sum()} hits with a normal facing along the ray"
+    # At 0.5 degrees a move of 1e-3 t (0.06 to 0.23 here) reshapes the ripples a ray meets:
+    # almost no crossing survives it (none of these 1000), so the 1e-4 t rule is checked too.
+    for rel, least in ((1e-3, 0 if deg < 1 else 100), (1e-4, 500)):
+        t_ref, keeps = same_crossing(F, o, d, t_lo, t_hi, 2e-3, rel * height / np.sin(el))
+        assert np.isfinite(t_ref).all() and hit.all()   # the floor is below every ray
+        assert keeps.sum() >= least
+        if keeps.any():
+            dt = np.abs(t[keeps] - t_ref[keeps]) / t_ref[keeps]
+            assert np.percentile(dt, 99) <= 1e-3, (rel, np.percentile(dt, 99), keeps.sum())
