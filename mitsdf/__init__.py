@@ -24,6 +24,7 @@ if mi.variant() is not None:
 from mitsdf.query import (ray_intersect, ray_intersect_preliminary, ray_test,  # noqa: E402
                           sdf_shapes, soft_shadow)
 from mitsdf.tracer import TracerSettings  # noqa: E402
+from mitsdf.animation import render_frames  # noqa: E402  (Ray and imageio only when asked)
 from mitsdf.user_sdf import SDFDefinitionError, estimate_lipschitz, register_sdf  # noqa: E402
 
 __version__ = "0.1.0"
@@ -35,7 +36,7 @@ __version__ = "0.1.0"
 if sys.getrecursionlimit() < 20000:
     sys.setrecursionlimit(20000)
 __all__ = ["register", "ray_intersect", "ray_intersect_preliminary", "ray_test", "soft_shadow",
-           "sdf_shapes", "TracerSettings", "UnusableLLVM", "UnsupportedVariant", "SUPPORTED",
+           "sdf_shapes", "TracerSettings", "render_frames", "UnusableLLVM", "UnsupportedVariant", "SUPPORTED",
            "register_sdf", "estimate_lipschitz", "SDFDefinitionError"]
 
 _registered_for = None

@@ -1,24 +1,31 @@
 """The mitsdf command line: ``mitsdf render`` (and ``mitsdf bench``, ``mitsdf doctor``).
 
-    mitsdf render SCENE.xml -o OUT.png|.exr [--spp N] [--time T] [--frames A:B:STEP]
-                  [-D name=value ...] [--variant llvm_ad_rgb] [--quality draft|preview|final]
+    mitsdf render SCENE.xml -o OUT.png|.exr|.mp4|.gif|shot_%04d.png [--spp N] [--time T]
+                  [--frames A:B:STEP] [-D name=EXPR ...] [--fps 24] [--resume]
+                  [--workers N | --cluster ADDRESS] [--variant llvm_ad_rgb]
+                  [--quality draft|preview|final]
 
-Rendering goes in passes of at most ``--pass-samples`` samples (pixels x spp per pass), so a
-3840x2160 image with many samples per pixel stays within memory; the passes are averaged.
-``--time T`` sets the sensor's shutter to the instant T (ray.time = T, what animated skies
-read); ``--frames A:B:STEP`` renders the times A, A+STEP, ... below B to OUT_0000.png, ...
-Errors are one line on stderr and a non-zero exit.
+A thin layer over :func:`mitsdf.render_frames` (mitsdf/animation.py): arguments are checked
+here, frames, expressions, outputs and workers there. Rendering goes in passes of at most
+``--pass-samples`` samples (pixels x spp per pass), so a 3840x2160 image with many samples per
+pixel stays within memory; the passes are averaged. ``--time T`` sets the sensor's shutter to
+the instant T (ray.time = T, what animated skies read); ``--frames A:B:STEP`` renders the
+times A, A+STEP, ... below B, to a video or to numbered frames (``shot_%04d.png``).
+Errors are one line on stderr: 2 for bad input (before any frame renders), 1 when frames
+failed (each listed), 3 for an unusable installation.
 """
 
 import argparse
+import functools
 import os
 import sys
 import tempfile
-import time as clock
 
-from mitsdf.scene_file import SceneFileError, load_scene, summarise_error
-
-DEFAULT_PASS_SAMPLES = 1 << 23
+from mitsdf.animation import DEFAULT_PASS_SAMPLES
+from mitsdf.cluster import ClusterError
+from mitsdf.expressions import ExpressionError
+from mitsdf.frames import FramesError, output_kind, parse_frames as frames_of
+from mitsdf.scene_file import SceneFileError, summarise_error
 
 
 class CLIError(Exception):
@@ -32,13 +39,9 @@ class Parser(argparse.ArgumentParser):
 
 def parse_frames(text):
     try:
-        a, b, step = (float(v) for v in text.split(":"))
-    except ValueError:
-        raise CLIError(f"--frames must be A:B:STEP with three numbers (got {text!r})") from None
-    if not step > 0 or not b > a:
-        raise CLIError(f"--frames needs B > A and STEP > 0 (got {text!r})")
-    count = int((b - a) / step - 1e-9) + 1
-    return [a + i * step for i in range(count)]
+        return frames_of(text)
+    except FramesError as e:
+        raise CLIError(str(e)) from None
 
 
 def parse_define(text):
@@ -58,7 +61,18 @@ def build_parser():
     r.add_argument("--time", type=float, help="sensor time (shutter instant)")
     r.add_argument("--frames", type=parse_frames, help="A:B:STEP, times A, A+STEP, ... < B")
     r.add_argument("-D", dest="defines", action="append", default=[], type=parse_define,
-                   metavar="name=value", help="fill $name in the XML")
+                   metavar="name=EXPR", help="fill $name in the XML: a value, or an "
+                   "expression of t (the frame's time) and frame (its index)")
+    r.add_argument("--fps", type=float, default=24.0, help="frame rate of a video (24)")
+    r.add_argument("--resume", action="store_true",
+                   help="skip the frames already complete on disk")
+    r.add_argument("--workers", type=int, help="render on a local Ray cluster of N workers")
+    r.add_argument("--cluster", metavar="ADDRESS", help="render on the Ray cluster there")
+    r.add_argument("--connect-timeout", type=float, default=30.0,
+                   help="seconds to wait for --cluster ADDRESS to answer (30)")
+    r.add_argument("--batch-spp", type=int,
+                   help="most samples per pixel in one task (a frame's passes are spread "
+                        "over the workers)")
     r.add_argument("--variant", default="llvm_ad_rgb")
     r.add_argument("--pass-samples", type=int, default=DEFAULT_PASS_SAMPLES,
                    help="most samples (pixels x spp) in one pass")
@@ -71,26 +85,6 @@ def build_parser():
                    help="folder for README.md, results.json and pareto.png (docs/bench)")
     sub.add_parser("doctor", help="check the installation (LLVM, variants)")
     return p
-
-
-class Progress:
-    """A one-line text progress bar on stderr."""
-
-    def __init__(self, total, quiet):
-        self.total, self.done, self.quiet, self.start = total, 0, quiet, clock.time()
-
-    def step(self, label):
-        self.done += 1
-        if self.quiet:
-            return
-        frac = self.done / self.total
-        elapsed = clock.time() - self.start
-        eta = elapsed / frac - elapsed if frac > 0 else 0.0
-        bar = "#" * int(30 * frac)
-        end = "\n" if self.done == self.total else ""
-        sys.stderr.write(f"\r[{bar:<30}] {self.done}/{self.total} {label}  "
-                         f"{elapsed:6.1f}s  eta {eta:5.1f}s{end}")
-        sys.stderr.flush()
 
 
 def check_output(path):
@@ -111,15 +105,22 @@ def check_output(path):
 
 def check_render_args(args):
     """Every argument error before the variant, the scene or the render cost any time."""
-    ext = os.path.splitext(args.output)[1].lower()
-    if ext not in (".png", ".exr"):
-        raise CLIError(f"output must end in .png or .exr (got {args.output!r})")
+    try:
+        output_kind(args.output)
+    except FramesError as e:
+        raise CLIError(str(e)) from None
     if args.spp is not None and args.spp < 1:
         raise CLIError(f"--spp must be >= 1 (got {args.spp})")
     if args.pass_samples < 1:
         raise CLIError(f"--pass-samples must be >= 1 (got {args.pass_samples})")
     if args.time is not None and args.frames is not None:
         raise CLIError("give --time or --frames, not both")
+    if args.workers is not None and args.cluster is not None:
+        raise CLIError("give --workers or --cluster, not both")
+    if args.workers is not None and args.workers < 1:
+        raise CLIError(f"--workers must be >= 1 (got {args.workers})")
+    if not args.fps > 0:
+        raise CLIError(f"--fps must be > 0 (got {args.fps})")
     check_output(args.output)
 
 
@@ -132,33 +133,33 @@ def set_quality(scene, quality):
     integrator.settings = TracerSettings.preset(quality)
 
 
+def prepare_scene(scene, quality=None):
+    """Called with every scene loaded, in this process before any frame and in each worker:
+    the checks and settings of a loaded scene go here."""
+    if quality is not None:
+        set_quality(scene, quality)
+
+
 def render_command(args):
     check_render_args(args)
     import mitsdf
     mitsdf.register(args.variant)
-    from mitsdf.render import render_passes, split_passes, write_image
-
-    scene = load_scene(args.scene, dict(args.defines))
-    if args.quality is not None:
-        set_quality(scene, args.quality)
-    sensor = scene.sensors()[0]
-    spp = args.spp or sensor.sampler().sample_count()
-    size = sensor.film().crop_size()
-    passes = split_passes(int(size[0]) * int(size[1]), spp, args.pass_samples)
-    times = args.frames if args.frames is not None else [args.time]
-    progress = Progress(len(times) * len(passes), args.quiet)
-    outputs = []
-    for i, t in enumerate(times):
-        out = args.output
-        if args.frames is not None:
-            stem, suffix = os.path.splitext(args.output)
-            out = f"{stem}_{i:04d}{suffix}"
-        label = f"frame {i + 1}/{len(times)}" if len(times) > 1 else "pass"
-        image = render_passes(scene, passes, time=t, on_pass=lambda: progress.step(label))
-        write_image(image, sensor, out)
-        outputs.append(out)
-    for out in outputs:
+    times = args.frames if args.frames is not None else (
+        None if args.time is None else [args.time])
+    result = mitsdf.render_frames(
+        args.scene, args.output, times, args.defines, spp=args.spp, variant=args.variant,
+        workers=args.workers, cluster=args.cluster, resume=args.resume, fps=args.fps,
+        pass_samples=args.pass_samples, batch_spp=args.batch_spp, quiet=args.quiet,
+        prepare=functools.partial(prepare_scene, quality=args.quality),
+        connect_timeout=args.connect_timeout)
+    for out in result.outputs:
         print(out)
+    if result.failed:
+        listed = ", ".join(str(i) for i in sorted(result.failed))
+        sys.stderr.write(f"mitsdf: error: {len(result.failed)} of "
+                         f"{len(result.failed) + len(result.rendered)} frames failed: "
+                         f"{listed}\n")
+        return 1
     return 0
 
 
@@ -184,7 +185,7 @@ def main(argv=None):
             from mitsdf_studies.bench import bench_command  # the studies: only here
             return bench_command(args)
         return doctor_command(args)
-    except (CLIError, SceneFileError) as e:
+    except (CLIError, SceneFileError, FramesError, ExpressionError, ClusterError) as e:
         sys.stderr.write(f"mitsdf: error: {e}\n")
         return 2
     except ImportError as e:  # an unusable LLVM, a missing variant

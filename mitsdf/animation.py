@@ -1,0 +1,283 @@
+"""``mitsdf.render_frames``: a still or an animation, in this process or on a Ray cluster,
+to images, numbered frames or a video. ``mitsdf render`` calls it.
+
+Every refusal (a disallowed expression, no frame, no frame number in the output name, no
+video extra, no Ray, ``workers < 1``, no cluster at the address) is raised before any frame
+renders. A frame that raises is reported (its index and error) and the others go on; the
+result lists the failures.
+"""
+
+import os
+import sys
+import time as clock
+
+import numpy as np
+
+from mitsdf import expressions, frames as fr
+
+DEFAULT_PASS_SAMPLES = 1 << 23
+
+
+class Progress:
+    """One text progress bar on stderr over all the work: frames done, workers busy, ETA.
+
+    total: the frames to render; workers: how many render at once (None: this process);
+    quiet: no bar; stream: where it goes.
+    """
+
+    def __init__(self, total, workers=None, quiet=False, stream=None):
+        self.total, self.workers, self.quiet = total, workers, quiet
+        self.stream = stream or sys.stderr
+        self.done, self.work_done, self.work_total, self.start = 0, 0, 1, clock.time()
+        self.busy, self.shown = 0, False
+
+    def update(self, frames_done=None, work_done=None, work_total=None, busy=None):
+        for name, value in (("done", frames_done), ("work_done", work_done),
+                            ("work_total", work_total), ("busy", busy)):
+            if value is not None:
+                setattr(self, name, value)
+        if self.quiet:
+            return
+        frac = self.work_done / max(self.work_total, 1)
+        elapsed = clock.time() - self.start
+        eta = elapsed / frac - elapsed if frac > 0 else 0.0
+        bar = "#" * int(30 * frac)
+        busy = f"  {self.busy}/{self.workers} workers busy" if self.workers else ""
+        self.stream.write(f"\r[{bar:<30}] {self.done}/{self.total} frames{busy}  "
+                          f"{elapsed:6.1f}s  eta {eta:5.1f}s ")
+        self.stream.flush()
+        self.shown = True
+
+    def say(self, line):
+        """A line of its own (a failure, a note), the bar redrawn after it."""
+        if self.shown:
+            self.stream.write("\n")
+            self.shown = False
+        self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def finish(self):
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.shown = False
+
+
+class Result:
+    """What :func:`render_frames` did: ``outputs`` (the files written, in order), ``rendered``
+    and ``skipped`` (frame indices; skipped: complete on disk with ``resume``), ``failed``
+    (index -> "Error: message"), ``edited`` (the defines edited in place, not reloaded) and
+    ``workers`` (the worker pids, empty when serial)."""
+
+    def __init__(self):
+        self.outputs, self.rendered, self.skipped, self.failed = [], [], [], {}
+        self.edited, self.workers, self.seconds = [], [], 0.0
+
+    @property
+    def ok(self):
+        return not self.failed
+
+
+def parse_defines(defines):
+    """``defines`` as :class:`mitsdf.expressions.Define` objects: from a mapping name -> text,
+    ``(name, text)`` pairs or ``"name=text"`` strings."""
+    if isinstance(defines, dict):
+        defines = list(defines.items())
+    out = []
+    for d in defines or ():
+        if isinstance(d, expressions.Define):
+            out.append(d)
+            continue
+        name, text = d.split("=", 1) if isinstance(d, str) else d
+        out.append(expressions.parse(name, str(text)))
+    return out
+
+
+def batch_plan(pixels, spp, pass_samples, batch_spp):
+    """Samples per pixel of each pass of a frame (pass i has seed i): at most ``batch_spp``
+    samples per pixel, and at most ``pass_samples`` samples (pixels x spp) at once."""
+    from mitsdf.render import split_passes
+    limit = pass_samples if batch_spp is None else min(pass_samples, batch_spp * pixels)
+    return split_passes(pixels, spp, limit)
+
+
+def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="llvm_ad_rgb",
+                  workers=None, cluster=None, resume=False, fps=24,
+                  pass_samples=DEFAULT_PASS_SAMPLES, batch_spp=None, prepare=None,
+                  quiet=False, stream=None, on_progress=None, retries=3,
+                  connect_timeout=None):
+    """Render the frames of a scene file to ``output``; returns a :class:`Result`.
+
+    scene: the XML file. output: ``.png``/``.exr`` (one still, or a pattern with a frame
+    number such as ``shot_%04d.png``), ``.mp4``/``.gif`` (a video, the ``video`` extra).
+    times: the frames' sensor times (``frames.parse_frames("0:4:0.04")``), None for one still.
+    defines: ``-D`` values (name -> text, pairs or ``"name=text"``): plain values, or
+    expressions of ``t`` and ``frame`` (:mod:`mitsdf.expressions`).
+    spp: samples per pixel (default: the scene's sampler). variant: Mitsuba's.
+    workers: render on a local Ray cluster of this many worker processes (or on the running
+    Ray session, if there is one); cluster: the address of a Ray cluster to join instead.
+    resume: skip the frames already complete on disk. fps: the video's frame rate.
+    pass_samples: most samples (pixels x spp) rendered at once; batch_spp: most samples per
+    pixel of one pass (a frame's passes are spread over the workers; default: one pass per
+    frame when there are at least as many frames as workers, else passes enough to keep them
+    all busy). Pass i of a frame has seed i, so the same ``batch_spp`` gives the same bits
+    serially and on a cluster.
+    prepare: a function called with every scene loaded (in each worker too: picklable).
+    quiet: no progress bar; stream: where bar and notes go (stderr); on_progress: called
+    with (frames done, workers busy, {worker pid: frame index in flight}) after each pass.
+    retries: restarts of a dead worker and re-runs of its pass. connect_timeout: seconds to
+    wait for a ``cluster`` address to answer.
+    """
+    from mitsdf.cluster import DEFAULT_CONNECT_TIMEOUT, ClusterError, RayFarm, connect
+    from mitsdf.frame_scene import FrameScene, define_uses, integer_names
+    from mitsdf.scene_file import SceneFileError
+
+    start = clock.time()
+    stream = stream or sys.stderr
+    # ---- every refusal first, cheapest first
+    if workers is not None and workers < 1:
+        raise ClusterError(f"--workers must be >= 1 (got {workers})")
+    if spp is not None and spp < 1:
+        raise fr.FramesError(f"--spp must be >= 1 (got {spp})")
+    if batch_spp is not None and batch_spp < 1:
+        raise fr.FramesError(f"--batch-spp must be >= 1 (got {batch_spp})")
+    times = [None] if times is None else list(times)
+    if not times:
+        raise fr.FramesError("the frames give no frame")
+    kind = fr.check_pattern(output, len(times))
+    parsed = parse_defines(defines)
+    if not os.path.isfile(scene):
+        raise SceneFileError(f"{scene}: no such file")
+    uses = define_uses(scene, [d.name for d in parsed])
+    plan = fr.plan_frames(times, parsed, integer_names(uses))
+    varying = {d.name for d in parsed if len({f.defines[d.name] for f in plan}) > 1}
+
+    ray = started = None
+    if workers is not None or cluster is not None:
+        ray, started = connect(workers, cluster, connect_timeout or DEFAULT_CONNECT_TIMEOUT)
+    try:
+        return _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers,
+                       resume, fps, pass_samples, batch_spp, prepare, quiet, stream,
+                       on_progress, retries, start, FrameScene, RayFarm)
+    finally:
+        if ray is not None:
+            from mitsdf.cluster import disconnect
+            disconnect(ray, started)
+
+
+def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers, resume, fps,
+            pass_samples, batch_spp, prepare, quiet, stream, on_progress, retries, start,
+            FrameScene, RayFarm):
+    import mitsuba as mi
+    import mitsdf
+    if mi.variant() != variant:
+        mitsdf.register(variant)
+    from mitsdf.render import channel_names, combine_batches, render_batch, srgb8, \
+        write_channels
+
+    result = Result()
+    todo = plan
+    if resume:
+        done = {f.index for f in fr.complete_frames(output, plan)}
+        todo = [f for f in plan if f.index not in done]
+        result.skipped = sorted(done)
+        stream.write(f"mitsdf: resume: {len(done)} of {len(plan)} frames complete on disk, "
+                     f"rendering {len(todo)}\n")
+    if not todo:
+        result.outputs = _outputs(output, kind, plan)
+        return result
+
+    # The driver loads the scene once: its errors are one line before any frame, and its
+    # film and sampler size the passes. Serially, it renders too.
+    local = FrameScene(scene, varying, uses, prepare)
+    first = local.show(todo[0])
+    sensor = first.sensors()[0]
+    samples = spp or sensor.sampler().sample_count()
+    size = sensor.film().crop_size()
+    pixels = int(size[0]) * int(size[1])
+    count = None
+    if ray is not None:
+        count = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        if batch_spp is None and len(todo) < count:
+            batch_spp = -(-samples // -(-count // len(todo)))   # enough passes for all
+    passes = batch_plan(pixels, samples, pass_samples, batch_spp)
+    channels = channel_names(first)
+    result.edited = local.edited
+
+    progress = Progress(len(todo), count, quiet, stream)
+    pending = {f.index: [None] * len(passes) for f in todo}
+    video = {}
+
+    def finished(frame, images):
+        image = combine_batches(images, passes)
+        if kind == "video":
+            video[frame.index] = np.asarray(srgb8(image, channels))
+        else:
+            path = fr.frame_path(output, frame.index)
+            fr.write_atomically(path, lambda tmp: write_channels(image, channels, tmp))
+        result.rendered.append(frame.index)
+
+    def failed(frame, error):
+        if frame.index not in result.failed:
+            result.failed[frame.index] = error
+            pending.pop(frame.index, None)
+            progress.say(f"mitsdf: frame {frame.index} failed: {error}")
+
+    work_total, work_done = len(todo) * len(passes), [0]
+
+    def on_done(task, image, error, busy, in_flight):
+        frame, batch, _, _ = task
+        work_done[0] += 1
+        if error is not None:
+            failed(frame, error)
+        elif frame.index in pending:
+            pending[frame.index][batch] = image
+            if all(i is not None for i in pending[frame.index]):
+                try:
+                    finished(frame, pending.pop(frame.index))
+                except Exception as e:
+                    failed(frame, f"{type(e).__name__}: {e}")
+        frames_done = len(result.rendered) + len(result.failed)
+        progress.update(frames_done, work_done[0], work_total, busy)
+        if on_progress is not None:
+            on_progress(frames_done, busy, in_flight)
+
+    tasks = [(f, b, s, b) for f in todo for b, s in enumerate(passes)]
+    progress.update(0, 0, work_total, 0)
+    if ray is None:
+        for frame, batch, s, seed in tasks:
+            if frame.index not in pending:
+                continue                    # an earlier pass of it failed
+            try:
+                image = render_batch(local.show(frame), s, seed)
+                error = None
+            except Exception as e:
+                image, error = None, f"{type(e).__name__}: {_first_line(e)}"
+            on_done((frame, batch, s, seed), image, error, 1, {os.getpid(): frame.index})
+    else:
+        del first, sensor
+        local = None                        # the workers hold their own
+        farm = RayFarm(ray, count, variant, scene, varying, uses, prepare, retries=retries)
+        try:
+            farm.run(tasks, on_done)
+            result.workers = list(farm.pids)
+        finally:
+            farm.close()
+    progress.finish()
+    if kind == "video" and not result.failed:
+        fr.write_video(output, [video[f.index] for f in plan if f.index in video], fps)
+    result.rendered.sort()
+    result.outputs = _outputs(output, kind, plan)
+    result.seconds = clock.time() - start
+    return result
+
+
+def _outputs(output, kind, plan):
+    if kind == "video" or len(plan) == 1 and "%" not in os.path.basename(output):
+        return [output] if os.path.isfile(output) else []
+    return [p for p in (fr.frame_path(output, f.index) for f in plan) if os.path.isfile(p)]
+
+
+def _first_line(error):
+    from mitsdf.scene_file import summarise_error
+    return summarise_error(error)
