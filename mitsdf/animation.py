@@ -203,6 +203,9 @@ def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers
     passes = batch_plan(pixels, samples, pass_samples, batch_spp)
     channels = channel_names(first)
     result.edited = local.edited
+    # Hold no reference to the scene: a reload must free it first (its instance ids are in
+    # the kernels; with it alive, the next scene's ids and kernel would be new).
+    del first, sensor
 
     progress = Progress(len(todo), count, quiet, stream)
     pending = {f.index: [None] * len(passes) for f in todo}
@@ -255,7 +258,6 @@ def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers
                 image, error = None, f"{type(e).__name__}: {_first_line(e)}"
             on_done((frame, batch, s, seed), image, error, 1, {os.getpid(): frame.index})
     else:
-        del first, sensor
         local = None                        # the workers hold their own
         farm = RayFarm(ray, count, variant, scene, varying, uses, prepare, retries=retries)
         try:

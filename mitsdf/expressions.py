@@ -3,8 +3,8 @@ time ``t`` and index ``frame`` are checked against an allowlist and evaluated by
 (never Python's ``eval``).
 
 A value is *plain* when it is a number, a comma-separated list of numbers, or a word or path
-(``soft``, ``Au``, ``textures/sky.exr``) that names nothing an expression may use: it reaches
-the XML unchanged, as ``-D`` always did. Anything else is an expression, and every name,
+(``soft``, ``Au``, ``textures/sky.exr``) that neither reads ``t`` or ``frame`` nor calls
+anything: it reaches the XML unchanged, as ``-D`` always did. Anything else is an expression, and every name,
 function, operator and constant in it must be allowed, or it is refused before any frame is
 rendered, the offending part named. A comma-separated list of expressions
 (``"0, 0.5*sin(t), 0"``) gives one value per component, for points, vectors and colours.
@@ -61,7 +61,7 @@ def parse(name, text):
     refused = _refused(tree, text)
     if refused is None:
         return Define(name, text, _components(tree))
-    if _WORD_OR_PATH.match(text):        # a word or a file name, not a formula
+    if _WORD_OR_PATH.match(text) and not _uses_variables(tree):   # a word or a file name
         return Define(name, text, None)
     raise ExpressionError(f"-D {name}={text!r}: {refused} is not allowed (expressions may use "
                           f"{', '.join(VARIABLES)}, numbers, + - * / // % **, comparisons and "
@@ -109,6 +109,13 @@ def _refused(tree, text):
             kind = _KIND.get(type(node), type(node).__name__)
             return f"{kind} {ast.get_source_segment(text.strip(), node)!r}"
     return None
+
+
+def _uses_variables(tree):
+    """Whether ``tree`` reads ``t`` or ``frame`` or calls something: then it was meant as a
+    formula (``t.__class__``), not as a word such as ``sky.exr``."""
+    return any(isinstance(n, ast.Call) or isinstance(n, ast.Name) and n.id in VARIABLES
+               for n in ast.walk(tree))
 
 
 def _called(tree):

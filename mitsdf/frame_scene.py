@@ -168,11 +168,14 @@ class FrameScene:
         """Make the scene frame ``frame``'s (a :class:`mitsdf.frames.Frame`); returns it."""
         import mitsuba as mi
         from mitsdf.render import set_time
-        if self.scene is None or any(self.loaded.get(n) != v for n, v in frame.defines.items()
-                                     if n not in self.keys):
+        loaded = self.scene is None or any(self.loaded.get(n) != v for n, v in
+                                           frame.defines.items() if n not in self.keys)
+        if loaded:
             self._load(frame.defines)
+        # After a load the edited values are set too, though the load gave them: every frame
+        # then does the same work before its render, and renders the same kernel.
         changed = {n: v for n, v in frame.defines.items()
-                   if n in self.keys and self.loaded.get(n) != v}
+                   if n in self.keys and (loaded or self.loaded.get(n) != v)}
         if changed:
             if self.params is None:
                 self.params = mi.traverse(self.scene)
@@ -183,4 +186,9 @@ class FrameScene:
             self.loaded.update(changed)
         if frame.time is not None:
             set_time(self.scene.sensors()[0], frame.time)
+        # Whatever a load or an edit left pending (a sensor's camera transform) is evaluated
+        # now, in its own kernel: fused into the render it would make frame 0's kernel, after
+        # a load with nothing edited, another than the next frames'.
+        import drjit as dr
+        dr.eval()
         return self.scene

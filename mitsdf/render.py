@@ -18,6 +18,10 @@ def set_time(sensor, time):
     params = mi.traverse(sensor)
     params["shutter_open"] = float(time)
     params["shutter_open_time"] = 0.0
+    # Marked changed even when it is not (mi.traverse skips an equal value): the sensor then
+    # always recomputes its state here, not inside the render, so that a frame at the
+    # scene's own time renders the kernel of the others.
+    params.set_dirty("shutter_open")
     params.update()
 
 
