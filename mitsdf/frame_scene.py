@@ -58,7 +58,10 @@ def define_uses(path, names):
             else:
                 walk(child, chain, folder)
 
-    walk(ET.parse(path).getroot(), [], os.path.dirname(os.path.abspath(path)))
+    try:
+        walk(ET.parse(path).getroot(), [], os.path.dirname(os.path.abspath(path)))
+    except ET.ParseError:
+        pass        # malformed: the load reports it, with its file and line, before any frame
     return uses
 
 

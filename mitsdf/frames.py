@@ -7,7 +7,7 @@ import os
 import re
 import tempfile
 
-from mitsdf.expressions import format_value
+from mitsdf.expressions import ExpressionError, format_value
 
 IMAGE_EXTS = (".png", ".exr")
 VIDEO_EXTS = (".mp4", ".gif")
@@ -54,8 +54,15 @@ def plan_frames(times, defines, integer_names=()):
     """
     frames = []
     for i, t in enumerate(times):
-        values = {d.name: format_value(d, d.evaluate(0.0 if t is None else t, i),
-                                       d.name in integer_names) for d in defines}
+        values = {}
+        for d in defines:
+            try:
+                values[d.name] = format_value(d, d.evaluate(0.0 if t is None else t, i),
+                                              d.name in integer_names)
+            except ExpressionError as e:
+                if " at frame " in str(e):
+                    raise
+                raise ExpressionError(f"{e} (frame {i})") from None
         frames.append(Frame(i, t, values))
     return frames
 

@@ -1,5 +1,5 @@
 """The mitsdf command line: PNG and EXR output (AOVs and alpha included), frames, defines,
-one-line errors before any render. In-process through ``main(argv)``, so no test pays for a
+one-line errors (exit 2) before any render, the animation options' bad input included. In-process through ``main(argv)``, so no test pays for a
 new interpreter and JIT; test05 alone runs the real entry point."""
 
 import os
@@ -11,7 +11,7 @@ import pytest
 
 import mitsuba as mi
 
-from mitsdf import cli
+from mitsdf import cli, scene_file
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENE = os.path.join(ROOT, "scenes", "firework_t0.xml")
@@ -44,7 +44,7 @@ def test01_png_and_exr(tmp_path, capsys):
 
 
 def test02_frames_follow_time_and_passes_add_up(tmp_path, capsys):
-    out = tmp_path / "f.exr"
+    out = tmp_path / "f_%04d.exr"
     code, _, err = run(capsys, "render", SCENE, "-o", out, *SMALL, "--frames", "0:4:2",
                        "--pass-samples", "960")
     assert code == 0, err
@@ -62,7 +62,7 @@ def test02_frames_follow_time_and_passes_add_up(tmp_path, capsys):
 
 @pytest.mark.parametrize("args,words", [
     (["render", "missing.xml", "-o", "x.png"], "no such file"),
-    (["render", SCENE, "-o", "x.jpg"], ".png or .exr"),
+    (["render", SCENE, "-o", "x.jpg"], ".png, .exr, .mp4 or .gif"),
     (["render", SCENE, "-o", "x.png", "--spp", "0"], "--spp"),
     (["render", SCENE, "-o", "x.png", "--frames", "1:0:1"], "--frames"),
     (["render", SCENE, "-o", "x.png", "--frames", "a:b"], "--frames"),
@@ -101,7 +101,7 @@ def test05_entry_point_exits_nonzero_with_one_line(tmp_path):
                         str(tmp_path / "x.jpg")], capture_output=True, text=True, timeout=300,
                        cwd=ROOT)
     assert r.returncode == 2
-    assert ".png or .exr" in one_line_error(r.stderr)
+    assert ".png, .exr, .mp4 or .gif" in one_line_error(r.stderr)
 
 
 def unwritable(tmp_path):
@@ -132,7 +132,7 @@ def test06_unwritable_output_refused_before_loading(where, tmp_path, monkeypatch
 
     def no_load(*_):
         raise AssertionError("the scene was loaded")
-    monkeypatch.setattr(cli, "load_scene", no_load)
+    monkeypatch.setattr(scene_file, "load_scene", no_load)
     code, _, err = run(capsys, "render", SCENE, "-o", out, *SMALL, "--frames", "0:4:2")
     assert code == 2
     msg = one_line_error(err)
@@ -238,3 +238,85 @@ def test11_quality_presets(tmp_path, capsys):
     assert cli.main(["render", str(path), "-o", str(tmp_path / "y.png"), "--quiet",
                      "--quality", "draft"]) == 2
     assert "needs a mitsdf integrator" in capsys.readouterr().err
+
+
+def closed_port():
+    """A loopback port nothing listens on (bound, then let go)."""
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("args,words", [
+    (["-D", "beta=0.5*sinn(t)"], "function 'sinn' is not allowed"),
+    (["-D", "beta=__import__('os').system('true')"], "not allowed"),
+    (["--frames", "0:4:2", "-D", "look_y=frame*y"], "name 'y' is not allowed"),
+    (["--frames", "2:2:1"], "gives no frame"),
+    (["--frames", "0:1:0"], "STEP > 0"),
+    (["--workers", "0"], "--workers must be >= 1"),
+    (["--frames", "0:4:2", "-o", "x.png"], "need a frame number in the output name"),
+    (["--frames", "0:4:2", "-D", "spp=1 + t/4"], "wants an integer"),
+    (["--frames", "0:4:2", "-D", "look_y=sqrt(1 - t)"], "at frame 1"),
+    (["--workers", "2", "--cluster", "127.0.0.1:1"], "not both"),
+])
+def test12_animation_bad_input_one_line_exit_2_before_rendering(args, words, tmp_path,
+                                                                monkeypatch, capsys):
+    from mitsdf import render
+
+    def no_render(*_):
+        raise AssertionError("a frame was rendered")
+    monkeypatch.setattr(render, "render_batch", no_render)
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, "render", SCENE, "-o", "x_%d.png", *SMALL, *args)
+    assert code == 2, err
+    assert words in one_line_error(err)
+    assert os.listdir(tmp_path) == []
+
+
+def test13_unreachable_cluster_refused_after_the_timeout(tmp_path, capsys):
+    pytest.importorskip("ray")
+    address = f"127.0.0.1:{closed_port()}"
+    code, _, err = run(capsys, "render", SCENE, "-o", tmp_path / "x.png", *SMALL, "--cluster",
+                       address, "--connect-timeout", "1")
+    assert code == 2
+    msg = one_line_error(err)
+    assert f"no Ray cluster at {address}" in msg and "within 1 s" in msg
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("missing,output", [("imageio", "x.mp4"), ("imageio_ffmpeg", "x.mp4"),
+                                            ("imageio", "x.gif")])
+def test14_video_without_the_video_extra(missing, output, tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, missing, None)         # import raises ImportError
+    code, _, err = run(capsys, "render", SCENE, "-o", tmp_path / output, *SMALL, "--frames",
+                       "0:4:2")
+    assert code == 2
+    msg = one_line_error(err)
+    assert "needs the video extra" in msg and "pip install 'mitsdf[video]'" in msg
+    assert os.listdir(tmp_path) == []
+
+
+def test15_workers_without_ray_say_how_to_install(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "ray", None)
+    code, _, err = run(capsys, "render", SCENE, "-o", tmp_path / "x.png", *SMALL, "--workers",
+                       "2")
+    assert code == 2
+    assert "pip install 'mitsdf[cluster]'" in one_line_error(err)
+
+
+def test16_expressions_animate_and_resume_from_the_command_line(tmp_path, capsys):
+    out = tmp_path / "shot_%03d.png"
+    args = ["render", SCENE, "-o", out, *SMALL, "--frames", "0:1:0.25", "--quiet",
+            "-D", "look_y=0.2 + 0.3*sin(2*pi*t)", "-D", "spp=1 + frame"]
+    code, stdout, err = run(capsys, *args)
+    assert code == 0, err
+    assert stdout.split() == [str(tmp_path / f"shot_{i:03d}.png") for i in range(4)]
+    first = np.array(mi.Bitmap(str(tmp_path / "shot_000.png")))
+    assert np.abs(first.astype(float) - np.array(mi.Bitmap(str(tmp_path / "shot_001.png")))
+                  ).mean() > 0.5                          # the camera moved
+    os.remove(tmp_path / "shot_002.png")
+    code, stdout, err = run(capsys, *args, "--resume")
+    assert code == 0, err
+    assert "3 of 4 frames complete on disk, rendering 1" in err
+    assert len(stdout.split()) == 4

@@ -1,0 +1,118 @@
+"""Frames on a local 2-worker Ray cluster (this machine only, started once for the module):
+bit for bit the serial frames, one frame's passes spread over the workers, a worker killed
+mid-run losing nothing, a failing frame reported while the others go on, the CLI's --workers."""
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+import mitsuba as mi
+
+import mitsdf
+from mitsdf import cli
+
+ray = pytest.importorskip("ray")
+
+from test_animation import SCENE  # noqa: E402  (the 16x16 distorted ball)
+
+TIMES = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
+DEFINES = {"beta": "0.05 + 0.3*t", "x": "0.25*frame - 0.6"}   # an edit and a reload
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    if ray.is_initialized():
+        ray.shutdown()
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             _node_ip_address="127.0.0.1")
+    yield ray
+    ray.shutdown()
+
+
+@pytest.fixture
+def scene(tmp_path):
+    path = tmp_path / "ball.xml"
+    path.write_text(SCENE)
+    return str(path)
+
+
+def exr(path):
+    return np.array(mi.Bitmap(str(path)), dtype=np.float32)
+
+
+def frames_equal(a, b, count):
+    for i in range(count):
+        x, y = exr(a % i), exr(b % i)
+        assert np.array_equal(x, y), (i, np.abs(x - y).max())
+
+
+def test01_two_workers_give_the_serial_frames_bit_for_bit(cluster, scene, tmp_path):
+    serial = str(tmp_path / "s_%02d.exr")
+    dist = str(tmp_path / "d_%02d.exr")
+    r = mitsdf.render_frames(scene, serial, TIMES, DEFINES, spp=4, quiet=True)
+    assert r.ok and r.workers == []
+    r = mitsdf.render_frames(scene, dist, TIMES, DEFINES, spp=4, workers=2, quiet=True)
+    assert r.ok and r.rendered == list(range(len(TIMES))), r.failed
+    assert len(set(r.workers)) == 2 and os.getpid() not in r.workers
+    frames_equal(dist, serial, len(TIMES))
+    assert np.abs(exr(dist % 0) - exr(dist % 5)).mean() > 1e-3         # it does animate
+
+
+def test02_one_frame_of_many_samples_is_spread_over_the_workers(cluster, scene, tmp_path):
+    seen = []
+    r = mitsdf.render_frames(scene, str(tmp_path / "one.exr"), None, {}, spp=16, workers=2,
+                             quiet=True, on_progress=lambda d, busy, fl: seen.append(busy))
+    assert r.ok, r.failed
+    # One frame, two workers: two passes of 8 (seeds 0 and 1), both workers busy at once.
+    assert len(seen) == 2 and seen[0] == 1
+    serial = mitsdf.render_frames(scene, str(tmp_path / "ser.exr"), None, {}, spp=16,
+                                  batch_spp=8, quiet=True)
+    assert serial.ok
+    assert np.array_equal(exr(tmp_path / "one.exr"), exr(tmp_path / "ser.exr"))
+    whole = mitsdf.render_frames(scene, str(tmp_path / "whole.exr"), None, {}, spp=16,
+                                 quiet=True)
+    assert whole.ok    # one pass of 16 (seed 0): another estimate, not the same bits
+    assert not np.array_equal(exr(tmp_path / "one.exr"), exr(tmp_path / "whole.exr"))
+
+
+def test03_a_worker_killed_mid_run_loses_nothing(cluster, scene, tmp_path):
+    out = str(tmp_path / "k_%02d.exr")
+    killed = []
+
+    def slow_load(scene):
+        # Every frame reloads (x changes): a worker is 0.3 s inside each frame, so the kill
+        # below lands mid-frame. (Defined here: Ray ships a local function by value.)
+        import time
+        time.sleep(0.3)
+
+    def kill_one(done, busy, in_flight):
+        # Right after the first frame returns, the other worker is in the middle of its own.
+        if not killed and in_flight:
+            pid, frame = next(iter(in_flight.items()))
+            os.kill(pid, signal.SIGKILL)
+            killed.append((pid, frame))
+    r = mitsdf.render_frames(scene, out, TIMES, DEFINES, spp=32, workers=2, quiet=True,
+                             on_progress=kill_one, prepare=slow_load)
+    assert killed, "no worker was busy to kill"
+    assert killed[0][1] == 1                               # frame 1 was in flight
+    killed = [pid for pid, _ in killed]
+    assert r.ok and r.rendered == list(range(len(TIMES))), r.failed
+    assert killed[0] not in r.workers                     # Ray restarted it: a new process
+    serial = str(tmp_path / "s_%02d.exr")
+    mitsdf.render_frames(scene, serial, TIMES, DEFINES, spp=32, quiet=True)
+    frames_equal(out, serial, len(TIMES))
+
+
+def test04_a_failing_frame_is_reported_and_the_others_are_written(cluster, scene, tmp_path,
+                                                                  capsys):
+    code = cli.main(["render", scene, "-o", str(tmp_path / "f_%d.png"), "--frames", "0:1:0.25",
+                     "-D", "radius=-1 if frame == 2 else 0.8", "--workers", "2", "--spp", "2"])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert "frame 2 failed" in err and "radius" in err
+    assert err.strip().splitlines()[-1] == "mitsdf: error: 1 of 4 frames failed: 2"
+    assert sorted(os.listdir(tmp_path)) == ["ball.xml", "f_0.png", "f_1.png", "f_3.png"]
+    assert out.split() == [str(tmp_path / f"f_{i}.png") for i in (0, 1, 3)]
+    assert "workers busy" in err                          # the one progress bar
