@@ -197,7 +197,12 @@ def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers
     pixels = int(size[0]) * int(size[1])
     count = None
     if ray is not None:
-        count = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+        count = workers or cpus
+        if count > cpus:        # more one-CPU actors than CPUs would wait forever
+            stream.write(f"mitsdf: the Ray cluster has {cpus} CPUs: {cpus} workers, not "
+                         f"{count}\n")
+            count = cpus
         if batch_spp is None and len(todo) < count:
             batch_spp = -(-samples // -(-count // len(todo)))   # enough passes for all
     passes = batch_plan(pixels, samples, pass_samples, batch_spp)
