@@ -70,22 +70,33 @@ def integer_names(uses):
     return {n for n, us in uses.items() if any(u.tag == "integer" for u in us)}
 
 
-def _candidate_keys(scene, use):
-    """The mi.traverse keys ``use`` may be, most likely first; [] if Mitsuba cannot name it."""
+def _candidate_keys(use):
+    """The (owner, mi.traverse key) pairs ``use`` may be, most likely first; [] if Mitsuba
+    cannot name it. The owner is "scene" for an object with an id, "integrator" or "sensor N"
+    for those without one (whose scene-level key is their address), traversed on their own."""
     if not use.whole or use.tag not in VALUE_TAGS or not use.chain or not use.prop:
         return []
     tag, oid, _, index = use.chain[0]
     if oid:
-        top = oid
+        owner, parts = "scene", [oid]
     elif tag == "integrator":
-        top = scene.integrator().id()
-    elif tag == "sensor" and index is not None and index < len(scene.sensors()):
-        top = scene.sensors()[index].id()
+        owner, parts = "integrator", []
+    elif tag == "sensor" and index is not None:
+        owner, parts = f"sensor {index}", []
     else:
         return []    # an unnamed shape or emitter: Mitsuba's key is its address
-    parts = [top] + [name or ctag for ctag, _, name, _ in use.chain[1:]] + [use.prop]
-    key = ".".join(parts)
-    return [key, key + ".value"]
+    key = ".".join(parts + [name or ctag for ctag, _, name, _ in use.chain[1:]] + [use.prop])
+    return [(owner, key), (owner, key + ".value")]
+
+
+def _traverse(scene, owner):
+    import mitsuba as mi
+    if owner == "scene":
+        return mi.traverse(scene)
+    if owner == "integrator":
+        return mi.traverse(scene.integrator())
+    index = int(owner.split()[1])
+    return mi.traverse(scene.sensors()[index]) if index < len(scene.sensors()) else {}
 
 
 def _matches(current, text):
@@ -128,12 +139,12 @@ class FrameScene:
             from mitsdf.scene_file import load_scene as loader
         self.path, self.varying, self.uses = path, set(varying), uses
         self.prepare, self.loader = prepare, loader
-        self.scene, self.params, self.loaded, self.keys = None, None, None, {}
+        self.scene, self.params, self.loaded, self.keys = None, {}, None, {}
         self.reloads = 0
 
     def _load(self, defines):
         if self.scene is not None:
-            self.scene, self.params = None, None
+            self.scene, self.params = None, {}
             gc.collect()       # the old scene's instance ids free for the new one's
             self.reloads += 1
         self.scene = self.loader(self.path, defines)
@@ -144,23 +155,27 @@ class FrameScene:
             self.keys = self._resolve(defines)
 
     def _resolve(self, defines):
-        """name -> [keys] for the varying defines every use of which is a traversable value
-        holding the loaded text; the others reload."""
-        import mitsuba as mi
-        self.params = mi.traverse(self.scene)
+        """name -> [(owner, key)] for the varying defines every use of which is a
+        traversable value holding the loaded text; the others reload."""
         keys = {}
         for name in self.varying:
             found = []
             for use in self.uses.get(name, []):
-                key = next((k for k in _candidate_keys(self.scene, use) if k in self.params
-                            and _matches(self.params[k], defines[name])), None)
-                if key is None:
+                pair = next(((o, k) for o, k in _candidate_keys(use)
+                             if k in self._params(o) and _matches(self._params(o)[k],
+                                                                  defines[name])), None)
+                if pair is None:
                     found = None
                     break
-                found.append(key)
+                found.append(pair)
             if found:
                 keys[name] = found
         return keys
+
+    def _params(self, owner):
+        if owner not in self.params:
+            self.params[owner] = _traverse(self.scene, owner)
+        return self.params[owner]
 
     @property
     def edited(self):
@@ -169,7 +184,6 @@ class FrameScene:
 
     def show(self, frame):
         """Make the scene frame ``frame``'s (a :class:`mitsdf.frames.Frame`); returns it."""
-        import mitsuba as mi
         from mitsdf.render import set_time
         loaded = self.scene is None or any(self.loaded.get(n) != v for n, v in
                                            frame.defines.items() if n not in self.keys)
@@ -180,12 +194,14 @@ class FrameScene:
         changed = {n: v for n, v in frame.defines.items()
                    if n in self.keys and (loaded or self.loaded.get(n) != v)}
         if changed:
-            if self.params is None:
-                self.params = mi.traverse(self.scene)
+            owners = set()
             for name, text in changed.items():
-                for key in self.keys[name]:
-                    self.params[key] = _typed(self.params[key], text)
-            self.params.update()
+                for owner, key in self.keys[name]:
+                    params = self._params(owner)
+                    params[key] = _typed(params[key], text)
+                    owners.add(owner)
+            for owner in sorted(owners):
+                self.params[owner].update()
             self.loaded.update(changed)
         if frame.time is not None:
             set_time(self.scene.sensors()[0], frame.time)

@@ -252,3 +252,18 @@ def test09_a_failing_frame_is_reported_and_the_others_go_on(scene, tmp_path, cap
     err = capsys.readouterr().err
     assert "frame 1 failed" in err and "radius" in err
     assert sorted(os.listdir(tmp_path)) == ["ball.xml", "f_0.exr", "f_2.exr"]
+
+
+def test10_unnamed_integrator_parameter_is_edited_in_place(tmp_path):
+    # The gallery's stage reads $fog_density in an integrator without an id (its scene-level
+    # key is an address): edited through the integrator's own parameters.
+    firework = os.path.join(os.path.dirname(__file__), "..", "scenes", "firework_t0.xml")
+    defines = {"fog_density": "0.02*t", "width": "16", "height": "16"}
+    r = mitsdf.render_frames(firework, str(tmp_path / "g_%d.exr"), [0.0, 1.0], defines, spp=1,
+                             quiet=True)
+    assert r.ok and r.edited == ["fog_density"], r.failed
+    ref = mitsdf.render_frames(firework, str(tmp_path / "ref.exr"), [1.0],
+                               dict(defines, fog_density="0.02"), spp=1, quiet=True)
+    assert ref.ok
+    assert np.array_equal(exr(tmp_path / "g_1.exr"), exr(tmp_path / "ref.exr"))
+    assert np.abs(exr(tmp_path / "g_0.exr") - exr(tmp_path / "g_1.exr")).mean() > 1e-2
