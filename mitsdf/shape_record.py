@@ -36,50 +36,55 @@ BOUNDS_PAD = 1e-3  # relative padding of the bounding box
 @dataclass(frozen=True)
 class ShapeRecord:
     kind: str                       # the plugin name, e.g. "sdf_sphere"
-    distance: Callable              # distance(q, params): exact or 1-Lipschitz bound
+    distance: Callable              # the field f(q, params): distortion, modifiers, children
     exact: Optional[Callable]       # exact(o, d, params) -> t, a closed form (undistorted only)
-    params: dict                    # the primitive's parameters, opaque
+    params: dict                    # every kernel value the field reads, opaque
     distortion: Distortion
-    values: dict                    # center, to_local, to_world, distortion, 1/L, bounds: opaque
+    values: dict                    # center, to_local, to_world, 1/L, bounds: opaque
     bound: tuple                    # where the surface lies
     shadow_bound: tuple             # where a soft shadow can be darker than 1
     uv: Optional[Callable] = None   # uv(q, params) -> (uv, dp_du, dp_dv), local; None: uv = 0
     host: Optional[dict] = None     # name -> (Dr.Jit type, NumPy value) of params and values
     sources: Optional[dict] = None  # name -> the traversable value (possibly attached)
+    key: tuple = ()                 # what decides the kernel code (``shape_table.family_key``)
+    spec: tuple = ()                # (name, Dr.Jit type, value) of params and values
+    children: tuple = ()            # a composite's children's records (``mitsdf.composite``)
+    material: Optional[Callable] = None  # material(q, params) -> leaf index (a composite's)
 
     def local_distance(self, q):
         """Distance bound at the centred local point q (divide by L for a safe step)."""
-        return self.distance(self.distortion.apply(q, self.values), self.params)
+        return self.distance(q, self.params)
 
 
-def make_record(kind, distance, exact, param_spec, local_bounds, center, matrix, distortion,
-                uv=None, sources=None, lipschitz=None):
+def make_record(kind, distance, exact, param_spec, bounds, center, matrix, distortion,
+                uv=None, sources=None, lipschitz=1.0, key=(), children=(), material=None):
     """The record of a shape, and its world bounding-box corners (the carrier's vertices).
 
-    ``param_spec``: (name, Dr.Jit type, value) of the primitive's parameters, in a fixed order;
-    ``local_bounds``: ("box", lo, hi), ("slab", unit normal, offset) or ("all",) (unbounded)
-    of the undistorted primitive; ``matrix``: to_world as 4x4 Python floats; ``distortion``: a ``Distortion``;
-    ``uv``: the parameterisation uv(q, params) -> (uv, dp_du, dp_dv) in the local frame, or
-    None (the shape has none: its hits get uv = 0). Values it reads beyond the distance's
-    (e.g. the plane's ``uv_scale``) belong in ``param_spec``. ``sources``: the traversable
-    values the kernel values are made from (primitive parameters, ``center``, ``to_world``,
-    the distortion's and remap's), which ``attached`` re-attaches them to.
+    ``distance``: the field f(q, params) (``mitsdf.modifiers.compose``); ``param_spec``:
+    (name, Dr.Jit type, value) of every value it reads (the primitive's parameters, the
+    distortion's and the modifiers' values, a composite's children's), in a fixed order;
+    ``bounds``: ("box", lo, hi), ("slab", unit normal, lo, hi) or ("all",) (unbounded) in q,
+    distortion and modifiers included (``Modifiers.bounds``); ``matrix``: to_world as 4x4
+    Python floats; ``distortion``: a ``Distortion``; ``uv``: the parameterisation uv(q,
+    params) -> (uv, dp_du, dp_dv) in the local frame, or None (the shape has none: its hits
+    get uv = 0). ``sources``: the traversable values the kernel values are made from, which
+    ``attached`` re-attaches them to (a composite's include its children's, prefixed as its
+    ``param_spec``); ``lipschitz``: the field's factor; ``key``: what decides its code.
     """
     m = np.array(matrix, dtype=np.float64)
-    bound_spec, shadow_spec, corners = _bounds(local_bounds, distortion, center)
+    bound_spec, shadow_spec, corners = _bounds(bounds, center)
     spec = (list(param_spec)
             + [("center", mi.Point3f, center),
                ("to_world", mi.Transform4f, m.astype(np.float32)),
                ("to_local", mi.Transform4f, np.linalg.inv(m).astype(np.float32)),
-               ("inv_lipschitz", mi.Float,
-                1.0 / (distortion.lipschitz() if lipschitz is None else lipschitz))]
-            + distortion.kernel_spec() + bound_spec + shadow_spec)
+               ("inv_lipschitz", mi.Float, 1.0 / lipschitz)]
+            + bound_spec + shadow_spec)
     values = opaque_values(spec)
     params = {name: values.pop(name) for name, _, _ in param_spec}
     bound, shadow = bounds_of(values)
-    record = ShapeRecord(kind, distance, exact if distortion.identity else None, params,
-                         distortion, values, bound, shadow, uv, _host(spec),
-                         None if sources is None else dict(sources))
+    record = ShapeRecord(kind, distance, exact, params, distortion, values, bound, shadow, uv,
+                         _host(spec), None if sources is None else dict(sources),
+                         key + (bound[0],), tuple(spec), tuple(children), material)
     world = [[sum(matrix[i][j] * p[j] for j in range(3)) + matrix[i][3] for i in range(3)]
              for p in corners]
     return record, world
@@ -96,28 +101,40 @@ def has_gradients(record):
     return bool(record.sources) and dr.grad_enabled(*record.sources.values())
 
 
+def makers(record):
+    """name -> (the sources it depends on, a function making it attached), for each kernel
+    value ``attached`` can re-attach: the traversable values themselves, to_local (from
+    to_world), the distortion's derived values and, prefixed, a composite's children's."""
+    src = record.sources or {}
+    make = {name: ((name,), lambda name=name: src[name]) for name in src}
+    make["to_local"] = (("to_world",), lambda: src["to_world"].inverse())
+    remap = ("remap_gamma", "remap_delta", "remap_epsilon")
+    for name, fn in record.distortion.attached_values(src).items():
+        make[name] = (remap if name.startswith("remap") else (name,), fn)
+    for i, child in enumerate(record.children):
+        for name, (deps, fn) in makers(child).items():
+            make[f"c{i}.{name}"] = (tuple(f"c{i}.{d}" for d in deps), fn)
+    return make
+
+
 def attached(record):
     """The record with its kernel values re-attached to ``record.sources`` (see the module
     docstring), or None where no source has gradients enabled (nor under
     ``dr.suspend_grad``): the primal path never makes one. Bounds stay detached (they only
-    clip the detached march)."""
+    clip the detached march), and so do the Lipschitz factors (a child's conversion to its
+    parent's units included: ``mitsdf.composite``)."""
     if not has_gradients(record):
         return None
     src = record.sources
-    make = {name: (lambda name=name: src[name]) for name in record.params}
-    make["center"] = lambda: src["center"]
-    make["to_world"] = lambda: src["to_world"]
-    make["to_local"] = lambda: src["to_world"].inverse()
-    make.update(record.distortion.attached_values(src))
-    needs = {"to_local": ("to_world",), "remap_scale": ("remap_gamma", "remap_delta", "remap_epsilon"),
-        "remap_shift": ("remap_gamma", "remap_delta", "remap_epsilon")}
+    make = makers(record)
 
     def attach(values):
         out = {}
         for name, value in values.items():
-            deps = needs.get(name, (name,))
-            if name in make and any(dr.grad_enabled(src[d]) for d in deps if d in src):
-                value = dr.replace_grad(value, type(value)(make[name]()))
+            if name in make:
+                deps, fn = make[name]
+                if any(dr.grad_enabled(src[d]) for d in deps if d in src):
+                    value = dr.replace_grad(value, type(value)(fn()))
             out[name] = value
         return out
 
@@ -181,19 +198,19 @@ def _bound(values, prefix):
     return ("slab", values[f"{prefix}_normal"], values[f"{prefix}_lo"], values[f"{prefix}_hi"])
 
 
-def _bounds(local_bounds, distortion, center):
+def _bounds(local_bounds, center):
     """Kernel specs of the clipping bound and the soft-shadow bound, and the box corners."""
     kind, *data = local_bounds
     c = list(center)
     if kind == "all":
-        # Unbounded (a user's function without bounds): a slab of infinite width, which the
-        # query and the broad phase trace for every ray, as they do a distorted plane. The
-        # carrier marks the centre.
+        # Unbounded (a user's function without bounds, an infinite repetition on every
+        # axis): a slab of infinite width, which the query and the broad phase trace for
+        # every ray, as they do a distorted plane. The carrier marks the centre.
         bound = [("bound_normal", mi.Vector3f, [0.0, 1.0, 0.0]), ("bound_lo", mi.Float, -math.inf),
                  ("bound_hi", mi.Float, math.inf)]
         return bound, [], [c] * 8
     if kind == "box":
-        lo, hi = distortion.preimage_box(*data)
+        lo, hi = data
         # Pad so that a ray enters the bounds clearly outside a surface that touches them.
         pad = BOUNDS_PAD * max(max(abs(v) for v in lo), max(abs(v) for v in hi))
         lo, hi = [v - pad for v in lo], [v + pad for v in hi]
@@ -205,8 +222,7 @@ def _bounds(local_bounds, distortion, center):
                   ("shadow_hi", mi.Point3f, [v + m for v in hi])]
         corners = [[(hi if (k >> i) & 1 else lo)[i] + c[i] for i in range(3)] for k in range(8)]
         return bound, shadow, corners
-    n, h = data
-    n, lo, hi = distortion.preimage_slab(n, h, 0.0)
+    n, lo, hi = data
     pad = BOUNDS_PAD * (abs(lo) + abs(hi)) + 1e-6
     lo, hi = lo - pad, hi + pad
     bound = [("bound_normal", mi.Vector3f, n), ("bound_lo", mi.Float, lo),

@@ -25,12 +25,15 @@ from mitsdf.shape_record import bounds_of
 
 
 def family_key(record):
-    # The distance function itself, not only the plugin: one plugin makes one function per
-    # value of its integer parameters (a fractal's iterations; SDFShape.kernels), and a family
-    # is traced with its first member's.
-    d = record.distortion
-    return (record.kind, record.distance, d.distorted, d.axes if not d.identity else "",
-            d.remap is not None, record.exact is not None, record.bound[0])
+    # The record's key (plugins/sdf_shape.py, SDFShape._update): everything that decides the
+    # field's code, the tree's structure included: the primitive's class and integer
+    # parameters (one function per value of a fractal's iterations), the enabled distortion
+    # and modifier stages (a repetition's window size), a composite's operator, smoothness and
+    # its children's keys, the closed form and the kind of bounds. A family is traced with
+    # its first member's functions and each member's values: a composite's values are its
+    # children's too, prefixed (mitsdf.composite), so composites of one structure are one
+    # family like any other shapes.
+    return (record.kind, record.key)
 
 
 def _array(kind, data):

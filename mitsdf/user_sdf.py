@@ -72,7 +72,8 @@ import numpy as np
 RESERVED = ("center", "to_world", "bsdf", "distort_alpha", "distort_beta", "distort_axes",
             "remap_gamma", "remap_delta", "remap_epsilon", "flip_normals", "face_normals",
             "silhouette_sampling_weight", "vertex_positions", "vertex_normals",
-            "vertex_texcoords", "faces", "id", "type")
+            "vertex_texcoords", "faces", "id", "type",
+            "repeat", "repeat_count", "elongate", "twist", "bend", "round", "onion")
 CHECK_POINTS = 4096     # points at which a function is checked at registration
 UNBOUNDED_CHECK = 2.0   # half-size of the cube an unbounded function is checked in
 TOLERANCE = 0.01        # how far the measured |grad f| may exceed the declared Lipschitz bound

@@ -21,12 +21,42 @@ Parameters common to every SDF shape (the primitive's own are in its plugin's do
 ``remap_gamma``     float     the seed's remap, applied after the distortion on the same
 ``remap_delta``     float     axes; off unless all three are given
 ``remap_epsilon``   float
+``repeat``          vector    lattice spacing s per axis, each >= 0 (0 0 0: off; 0 on an
+                              axis: not repeated there)
+``repeat_count``    vector    copies n per axis, non-negative integers: the copies at s c,
+                              abs(c_i) <= n_i (absent: infinite)
+``elongate``        vector    h, each >= 0: q -> q - clamp(q, -h, h) (0 0 0)
+``twist``           float     rad per unit of local y: (x, z) rotated by twist * y (0)
+``bend``            float     rad per unit of local x: (x, y) rotated by bend * x (0)
+``round``           float     r >= 0: the value d - r (0)
+``onion``           float     t >= 0: the value abs(d) - t, a shell (0)
 =================== ========= ======================================================
 
-The distortion and remap act on q = (inverse of to_world)(p) - center.
+The modifiers act on q = (inverse of to_world)(p) - center in the order of the table
+(repeat, elongate, twist, bend), then the distortion and remap, then the distance; round
+and onion on its value (``mitsdf.modifiers``, which also derives twist's and bend's Lipschitz
+factors). A modifier at its default adds nothing to the kernel. Repetition is exact also
+where a copy is wider than its cell (neighbour cells are evaluated); an infinite repetition
+is unbounded on its axes (a slab where an axis is not repeated, traced for every ray as the
+plane is); a limited one is bounded by the lattice's box. Repeat, twist and bend need a
+box-bounded shape (refused on a plane or an unbounded ``register_sdf`` shape). round and onion
+pad the bounds by r + t, which holds where the distance outside the shape's box is at least
+the distance to that box (every built-in primitive; a ``register_sdf`` bound that is not
+must not be rounded).
+
+.. code-block:: xml
+
+    <shape type="sdf_box">
+        <vector name="half_extents" value="0.3, 1, 0.3"/>
+        <float name="twist" value="1.5"/>
+        <float name="round" value="0.05"/>
+        <vector name="repeat" value="2, 0, 2"/>
+        <vector name="repeat_count" value="3, 0, 3"/>
+    </shape>
 
 ``mi.traverse`` exposes every geometric parameter (the primitive's, ``center``, ``to_world``,
-``distort_alpha``, ``distort_beta``, the remap's) as differentiable (and discontinuous, as
+``distort_alpha``, ``distort_beta``, the remap's, the modifiers' but ``repeat_count``, which
+is traversed where given, not differentiable) as differentiable (and discontinuous, as
 Mitsuba flags its shapes' ``to_world``); ``distort_axes`` is not traversed and the plane's
 ``uv_scale`` is not differentiable. With gradients enabled on one of them (after
 ``params.update()``), hits carry exact interior derivatives (``mitsdf.shape_trace.attach_hit``):
@@ -46,7 +76,9 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from mitsdf import modifiers as mods_
 from mitsdf.domain import Distortion
+from mitsdf.modifiers import Modifiers, compose
 from mitsdf.props import (ParameterError, check_finite, check_value, fail, read_float,
                           read_int, read_string, read_transform, read_vector, reject_unknown)
 from mitsdf.query import sdf_interaction, shape_changed, track
@@ -54,8 +86,9 @@ from mitsdf.shape_record import make_record
 from mitsdf.tracer import TracerSettings
 from mitsdf import shape_trace
 
+MODIFIERS = mods_.NAMES
 COMMON = ("center", "to_world", "bsdf", "distort_alpha", "distort_beta", "distort_axes",
-          "remap_gamma", "remap_delta", "remap_epsilon")
+          "remap_gamma", "remap_delta", "remap_epsilon") + MODIFIERS
 REMAP = ("remap_gamma", "remap_delta", "remap_epsilon")
 
 
@@ -140,18 +173,31 @@ class SDFShape(mi.Mesh):
 
     @classmethod
     def kernels(cls, integers):
-        """(distance, exact, uv) in the record's form f(q, params) (``mitsdf.shape_record``),
-        with the integer parameters ``integers`` (a tuple of (name, value)) bound. Made once
-        per class and integers: a family (``mitsdf.shape_table``) is the shapes whose record
-        holds the same function."""
+        """(distance, exact, uv) in the form f(q, P) (P: the record's params, of which each
+        reads its primitive's parameters only), with the integer parameters ``integers`` (a
+        tuple of (name, value)) bound. Made once per class and integers."""
         cache = cls.__dict__.get("_kernels")
         if cache is None:
             cache = {}
             setattr(cls, "_kernels", cache)
         if integers not in cache:
-            cache[integers] = (_bind(cls.FUNCTION, 1, integers), _bind(cls.EXACT, 2, integers),
-                               _bind(cls.UV, 1, integers))
+            names = tuple(p.name for p in cls.PARAMS if p.kind != "integer")
+            cache[integers] = (_bind(cls.FUNCTION, 1, integers, names),
+                               _bind(cls.EXACT, 2, integers, names),
+                               _bind(cls.UV, 1, integers, names))
         return cache[integers]
+
+    def core(self, values, distortion, modifiers):
+        """What the shape's frame holds before its modifiers and distortion: (key,
+        distance(q, P), kernel spec, box (lo, hi) or a ("slab"/"all", ...) bound, Lipschitz
+        factor, exact, uv(q, P), children, material). A composite has its own
+        (``mitsdf.composite``)."""
+        distance, exact, uv = type(self).kernels(self.integers)
+        spec = [(p.name, p.type, values[p.name]) for p in self.PARAMS if p.kind != "integer"]
+        return Core(key=(type(self), self.integers), distance=distance, spec=spec,
+                    bounds=self.local_bounds(values),
+                    lipschitz=self.lipschitz_bound(distortion, values) / distortion.lipschitz(),
+                    exact=exact, uv=uv)
 
     # ---- construction ---------------------------------------------------------------------
     def __init__(self, props):
@@ -179,6 +225,7 @@ class SDFShape(mi.Mesh):
         remap = tuple(read_float(props, plugin, k, 0.0) for k in REMAP) if given else None
         self._check_domain(alpha, beta, self.axes, remap)
         values.update(distort_alpha=alpha, distort_beta=beta)
+        values.update(self._read_modifiers(props))
         if remap is not None:
             values.update(zip(REMAP, remap))
 
@@ -190,6 +237,9 @@ class SDFShape(mi.Mesh):
         self.params["to_world"] = read_transform(props, plugin)
         for k in ("distort_alpha", "distort_beta") + (REMAP if remap is not None else ()):
             self.params[k] = mi.Float(values[k])
+        for k in MODIFIERS:
+            if values[k] is not None:
+                self.params[k] = (mi.Vector3f if k in mods_.VECTORS else mi.Float)(values[k])
 
         super().__init__(plugin, 8, 1, props)
         self._refuse_unsupported()
@@ -201,6 +251,38 @@ class SDFShape(mi.Mesh):
         self._applied = None
         self._update()
         track(self)
+
+    def _read_modifiers(self, props):
+        """The modifiers' values (``mitsdf.modifiers``), checked; ``repeat_count`` None where
+        absent (infinite)."""
+        plugin, out = self.plugin, {}
+        for name in MODIFIERS:
+            if name == "repeat_count":
+                out[name] = (read_vector(props, plugin, name, [0, 0, 0]) if name in props
+                             else None)
+            elif name in mods_.VECTORS:
+                out[name] = read_vector(props, plugin, name, [0.0, 0.0, 0.0])
+            else:
+                out[name] = read_float(props, plugin, name, 0.0)
+        self._check_modifiers(out)
+        return out
+
+    def _check_modifiers(self, v):
+        plugin = self.plugin
+        for name in ("repeat", "elongate"):
+            if any(c < 0.0 for c in v[name]):
+                what = "spacing" if name == "repeat" else "half-length"
+                fail(plugin, name, f"must have every {what} >= 0 (got {v[name]})")
+        for name in ("round", "onion"):
+            if v[name] < 0.0:
+                fail(plugin, name, f"must be >= 0 (got {v[name]})")
+        n = v["repeat_count"]
+        if n is not None:
+            if any(c < 0.0 or c != math.floor(c) for c in n):
+                fail(plugin, "repeat_count", f"must have non-negative integer components "
+                     f"(got {n})")
+            if not any(c > 0.0 for c in v["repeat"]):
+                fail(plugin, "repeat_count", "needs a repeat spacing > 0 on some axis")
 
     def _refuse_unsupported(self):
         if self.sensor() is not None:
@@ -252,19 +334,69 @@ class SDFShape(mi.Mesh):
             fail(self.plugin, "to_world", "must be invertible")
         remap = tuple(values[k] for k in REMAP) if "remap_gamma" in values else None
         self._check_domain(values["distort_alpha"], values["distort_beta"], self.axes, remap)
+        for k in MODIFIERS:
+            values.setdefault(k, None)
+            if values[k] is not None:
+                check_finite(self.plugin, k, values[k] if isinstance(values[k], list)
+                             else [values[k]])
+        self._check_modifiers(values)
         # A distortion at beta = 0 whose alpha or beta has gradients stays in the kernels: its
-        # derivative in beta is not 0 there.
+        # derivative in beta is not 0 there; so does a modifier at its default.
         distortion = Distortion(values["distort_alpha"], values["distort_beta"], self.axes, remap,
                                 distorted=dr.grad_enabled(self.params["distort_alpha"],
                                                           self.params["distort_beta"]))
-        spec = [(p.name, p.type, values[p.name]) for p in self.PARAMS if p.kind != "integer"]
-        distance, exact, uv = type(self).kernels(self.integers)
+        modifiers = Modifiers(values, grads=[k for k in MODIFIERS if k in self.params
+                                             and dr.grad_enabled(self.params[k])])
+        core = self.core(values, distortion, modifiers)
+        bounds = self._bounds(core, distortion, modifiers)
+        L = distortion.lipschitz() * core.lipschitz * modifiers.lipschitz
+        if not (math.isfinite(L) and L > 0):
+            fail(self.plugin, "lipschitz", f"must be finite and > 0 (got {L})")
+        modifiers.total_lipschitz = L
+        plain = distortion.identity and modifiers.identity
+        uv = core.uv
+        if uv is not None and modifiers.domain_on:
+            prim_uv = core.uv
+            uv = compose(core.distance, distortion, modifiers,
+                         payload=lambda qm, qd, P: prim_uv(qm, P))
+        material = core.material
+        if material is not None and not plain:
+            leaf = core.material
+            material = compose(core.distance, distortion, modifiers,
+                               payload=lambda qm, qd, P: (leaf(qd, P),))
+            material = (lambda m: lambda q, P: m(q, P)[0])(material)
+        key = (core.key, distortion.distorted, distortion.axes if not distortion.identity
+               else "", distortion.remap is not None, modifiers.key(),
+               core.exact is not None and plain)
         self.record, corners = make_record(
-            self.plugin, distance, exact, spec, self.local_bounds(values), values["center"],
-            matrix, distortion, uv,
-            sources=self.params, lipschitz=self.lipschitz_bound(distortion, values))
+            self.plugin, compose(core.distance, distortion, modifiers),
+            core.exact if plain else None,
+            core.spec + distortion.kernel_spec() + modifiers.kernel_spec(), bounds,
+            values["center"], matrix, distortion, uv, sources=self._sources(), lipschitz=L,
+            key=key, children=core.children, material=material)
         self._set_carrier([v for p in corners for v in p])
         self._applied = values
+
+    def _sources(self):
+        """The traversable values the record's kernel values are made from."""
+        return self.params
+
+    def _bounds(self, core, distortion, modifiers):
+        """The record's bounds in q (``make_record``): the core's through the distortion and
+        the modifiers. Repetition, twist and bend need a box-bounded core."""
+        kind = core.bounds[0]
+        if kind != "box":
+            for name in ("repeat", "twist", "bend"):
+                if name == "repeat" and modifiers.axes or name != "repeat" and modifiers.on[name]:
+                    fail(self.plugin, name, "needs a bounded shape (this one has no bounding box)")
+        if kind == "box":
+            return modifiers.bounds(core.bounds[1:], distortion)
+        if kind == "all" or modifiers.on["elongate"]:
+            return ("all",)
+        _, n, h = core.bounds
+        n, lo, hi = distortion.preimage_slab(n, h, 0.0)
+        pad = sum(modifiers.values[k] for k in ("round", "onion") if modifiers.on[k])
+        return "slab", n, lo - pad, hi + pad
 
     def _set_carrier(self, positions):
         self._carrier_view = True
@@ -297,6 +429,8 @@ class SDFShape(mi.Mesh):
         except ParameterError:
             # A refused edit leaves every parameter as it was before it.
             for name, value in self._applied.items():
+                if name not in self.params:
+                    continue
                 current = self.params[name]
                 mi.set_property(current, type(current)(np.array(value, dtype=np.float32)
                                                        if isinstance(value, list) else value))
@@ -331,14 +465,25 @@ class SDFShape(mi.Mesh):
         return f"{type(self).__name__}[{vals}, center={values['center']}{extra}]"
 
 
-def _bind(fn, points, integers):
-    """``fn(*points, **integers, **params)`` as the record's ``f(*points, params)``."""
+def _bind(fn, points, integers, names):
+    """``fn(*points, **integers, **params)`` as the record's ``f(*points, P)``, reading the
+    parameters ``names`` of P."""
     if fn is None:
         return None
     fixed = dict(integers)
     if points == 1:
-        return lambda q, params: fn(q, **fixed, **params)
-    return lambda o, d, params: fn(o, d, **fixed, **params)
+        return lambda q, P: fn(q, **fixed, **{n: P[n] for n in names})
+    return lambda o, d, P: fn(o, d, **fixed, **{n: P[n] for n in names})
+
+
+class Core:
+    """What a shape holds in its own frame (``SDFShape.core``)."""
+
+    def __init__(self, key, distance, spec, bounds, lipschitz=1.0, exact=None, uv=None,
+                 children=(), material=None):
+        self.key, self.distance, self.spec, self.bounds = key, distance, spec, bounds
+        self.lipschitz, self.exact, self.uv = lipschitz, exact, uv
+        self.children, self.material = children, material
 
 
 def by_name(fn):

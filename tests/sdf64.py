@@ -1,0 +1,189 @@
+"""Float64 NumPy fields of the composition tests, written out on their own (no mitsdf code):
+modifiers, the smooth minimum, the new primitives; and the comparison of mitsdf's hits with
+the first roots of such a field. Points are (N, 3) arrays."""
+
+import numpy as np
+
+from mitsdf_studies import reference as ref
+import drjit as dr
+
+import mitsdf
+from mitsdf_studies.rays import to_mi_ray
+
+
+# ---- modifiers (in the order a shape applies them) -----------------------------------------
+
+def repeat(F, q, s, n=None, reach=1):
+    """min over the copies at s c, |c_i| <= n_i, of F(q - s c): brute force over the cells
+    within ``reach`` of q's own on each repeated axis (exact for copies up to 1.5 cells wide:
+    every copy that can hold q, or be nearest to it, is in reach)."""
+    s = np.asarray(s, float)
+    axes = [i for i in range(3) if s[i] > 0]
+    base = np.zeros_like(q)
+    for i in axes:
+        base[:, i] = np.round(q[:, i] / s[i])
+    out = np.full(len(q), np.inf)
+    offsets = np.stack(np.meshgrid(*[np.arange(-reach, reach + 1)] * len(axes),
+                                   indexing="ij"), -1).reshape(-1, len(axes))
+    for off in offsets:
+        c = base.copy()
+        for k, i in enumerate(axes):
+            c[:, i] += off[k]
+            if n is not None:
+                c[:, i] = np.clip(c[:, i], -n[i], n[i])
+        out = np.minimum(out, F(q - c * s))
+    return out
+
+
+def elongate(q, h):
+    return q - np.clip(q, -np.asarray(h), np.asarray(h))
+
+
+def twist(q, k):
+    a = k * q[:, 1]
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([c * q[:, 0] - s * q[:, 2], q[:, 1], s * q[:, 0] + c * q[:, 2]], 1)
+
+
+def bend(q, k):
+    a = k * q[:, 0]
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([c * q[:, 0] - s * q[:, 1], s * q[:, 0] + c * q[:, 1], q[:, 2]], 1)
+
+
+# ---- composition ------------------------------------------------------------------------------
+
+def smin(a, b, k):
+    if k == 0:
+        return np.minimum(a, b)
+    h = np.maximum(k - np.abs(a - b), 0.0) / k
+    return np.minimum(a, b) - h * h * k / 4
+
+
+def union(values, k=0.0):
+    acc = values[0]
+    for v in values[1:]:
+        acc = smin(acc, v, k)
+    return acc
+
+
+def intersection(values, k=0.0):
+    acc = values[0]
+    for v in values[1:]:
+        acc = -smin(-acc, -v, k)
+    return acc
+
+
+def difference(values, k=0.0):
+    acc = values[0]
+    for v in values[1:]:
+        acc = -smin(-acc, v, k)
+    return acc
+
+
+def local(p, matrix=None, center=(0, 0, 0)):
+    """The centred local point of a shape with ``to_world`` ``matrix`` (4x4, None: identity)."""
+    if matrix is not None:
+        inv = np.linalg.inv(np.asarray(matrix, float))
+        p = p @ inv[:3, :3].T + inv[:3, 3]
+    return p - np.asarray(center, float)
+
+
+# ---- primitives beyond mitsdf_studies.reference ------------------------------------------------
+
+def capsule(q, a, b, r):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    pa, ba = q - a, b - a
+    h = np.clip(pa @ ba / (ba @ ba), 0, 1)
+    return np.linalg.norm(pa - h[:, None] * ba, axis=1) - r
+
+
+def cylinder(q, r, h):
+    d = np.stack([np.hypot(q[:, 0], q[:, 2]) - r, np.abs(q[:, 1]) - h], 1)
+    return np.minimum(d.max(1), 0) + np.linalg.norm(np.maximum(d, 0), axis=1)
+
+
+def octahedron(q, s):
+    """Exact distance to |x| + |y| + |z| = s, by projection onto the faces, edges and vertices
+    of the first octant (brute force over the candidate closest points)."""
+    p = np.abs(q)
+    m = p.sum(1) - s
+    # Closest point on the face plane, clipped to the triangle by exhaustive candidates.
+    cands = []
+    face = p - (m / 3)[:, None]
+    cands.append(face)
+    e = np.eye(3)
+    for i in range(3):
+        for j in range(i + 1, 3):      # edge between vertices s e_i and s e_j
+            a, b = s * e[i], s * e[j]
+            t = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+            cands.append(a + t[:, None] * (b - a))
+    best = np.full(len(q), np.inf)
+    for c in cands:
+        ok = np.all(c >= -1e-12, axis=1)
+        best = np.where(ok, np.minimum(best, np.linalg.norm(p - c, axis=1)), best)
+    return np.where(m < 0, -np.minimum(best, np.inf), best) * 1.0
+
+
+def cone(q, h, r1, r2):
+    """Capped cone along y, radius r1 at y = -h, r2 at y = +h: exact distance in the (radial,
+    y) half-plane (distance to the trapezoid's boundary, signed)."""
+    x, y = np.hypot(q[:, 0], q[:, 2]), q[:, 1]
+    P = np.stack([x, y], 1)
+    segs = [((0.0, -h), (r1, -h)), ((r1, -h), (r2, h)), ((r2, h), (0.0, h))]
+    d = np.full(len(q), np.inf)
+    for a, b in segs:
+        a, b = np.array(a), np.array(b)
+        t = np.clip((P - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+        d = np.minimum(d, np.linalg.norm(P - (a + t[:, None] * (b - a)), axis=1))
+    # Inside the trapezoid: |y| <= h and x <= the side's radius at y.
+    side = r1 + (r2 - r1) * (y + h) / (2 * h)
+    inside = (np.abs(y) <= h) & (x <= side)
+    return np.where(inside, -d, d)
+
+
+# ---- the comparison -----------------------------------------------------------------------------
+
+def compare_hits(scene, F, target, spread, distance, n=1500, seed=1, h=3e-3, lipschitz=1.0,
+                 t_range=None, rays=None):
+    """mitsdf's hits of ``scene`` against the first roots of the float64 field ``F`` (world),
+    on rays robust to a 1e-3 t move of the surface (judged on F / ``lipschitz``, a lower bound
+    of the distance). Returns a dict: p99 |dt| / t, hit/miss disagreement, rays compared, NaN
+    count, hits whose normal faces along the ray. ``t_range``: the span of t both trace (default:
+    the span around the target's ball), the rays' maxt its end; ``rays``: (o, d) instead of
+    rays at the target."""
+    rng = np.random.default_rng(seed)
+    o, d = rays or ref.rays_at(rng, n, np.asarray(target, float), spread, distance)
+    t0, t1 = t_range or (max(distance - spread - 0.5, 0.0), distance + spread + 0.5)
+    t_ref, _ = ref.march_first_root(F, o, d, t0, t1, h)
+    robust = ref.clear_rays(lambda p: F(p) / lipschitz, o, d, t_ref, t1, h, t_start=t0)
+    ray = to_mi_ray(o, d)
+    ray.maxt = t1
+    si = mitsdf.ray_intersect(scene, ray)
+    t = np.array(dr.select(si.is_valid(), si.t, dr.inf), np.float64)
+    nrm = np.stack([np.array(c, np.float64) for c in (si.n.x, si.n.y, si.n.z)], 1)
+    both = robust & np.isfinite(t) & np.isfinite(t_ref)
+    disagree = robust & (np.isfinite(t) != np.isfinite(t_ref))
+    rel = np.abs(t[both] - t_ref[both]) / t_ref[both]
+    hit = np.isfinite(t)
+    return {"p99": float(np.percentile(rel, 99)) if both.any() else 0.0,
+            "disagree": float(disagree.sum() / max(robust.sum(), 1)),
+            "both": int(both.sum()), "robust": int(robust.sum()),
+            "nan": int(np.isnan(t).sum() + np.isnan(nrm[hit]).sum()),
+            "along": int((np.sum(nrm[hit] * d[hit], 1) >= 0).sum())}
+
+
+def assert_matches(result, min_both=300):
+    assert result["both"] >= min_both, result
+    assert result["p99"] <= 1e-4, result
+    assert result["disagree"] <= 1e-3, result
+    assert result["nan"] == 0 and result["along"] == 0, result
+
+
+def rays_down(n, height=2.0, half=3.0, spread=1.5, seed=2):
+    """Rays from the plane y = height over [-half, half]^2, going down at random slopes: into
+    an infinite field from outside it."""
+    rng = np.random.default_rng(seed)
+    o = np.stack([rng.uniform(-half, half, n), np.full(n, height), rng.uniform(-half, half, n)], 1)
+    return o, ref.unit(np.stack([rng.uniform(-spread, spread, n), -np.ones(n),
+                                 rng.uniform(-spread, spread, n)], 1))
