@@ -128,8 +128,8 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
     retries: restarts of a dead worker and re-runs of its pass. connect_timeout: seconds to
     wait for a ``cluster`` address to answer.
     """
-    from mitsdf.cluster import DEFAULT_CONNECT_TIMEOUT, ClusterError, RayFarm, connect
-    from mitsdf.frame_scene import FrameScene, define_uses, integer_names
+    from mitsdf.cluster import DEFAULT_CONNECT_TIMEOUT, ClusterError, connect
+    from mitsdf.frame_scene import define_uses, integer_names
     from mitsdf.scene_file import SceneFileError
 
     start = clock.time()
@@ -158,7 +158,7 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
     try:
         return _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers,
                        resume, fps, pass_samples, batch_spp, prepare, quiet, stream,
-                       on_progress, retries, start, FrameScene, RayFarm)
+                       on_progress, retries, start)
     finally:
         if ray is not None:
             from mitsdf.cluster import disconnect
@@ -166,10 +166,11 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
 
 
 def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers, resume, fps,
-            pass_samples, batch_spp, prepare, quiet, stream, on_progress, retries, start,
-            FrameScene, RayFarm):
+            pass_samples, batch_spp, prepare, quiet, stream, on_progress, retries, start):
     import mitsuba as mi
     import mitsdf
+    from mitsdf.cluster import RayFarm
+    from mitsdf.frame_scene import FrameScene
     if mi.variant() != variant:
         mitsdf.register(variant)
     from mitsdf.render import channel_names, combine_batches, render_batch, srgb8, \
@@ -214,12 +215,12 @@ def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers
 
     progress = Progress(len(todo), count, quiet, stream)
     pending = {f.index: [None] * len(passes) for f in todo}
-    video = {}
+    video = fr.VideoWriter(output, [f.index for f in todo], fps) if kind == "video" else None
 
     def finished(frame, images):
         image = combine_batches(images, passes)
-        if kind == "video":
-            video[frame.index] = np.asarray(srgb8(image, channels))
+        if video is not None:
+            video.add(frame.index, np.asarray(srgb8(image, channels)))
         else:
             path = fr.frame_path(output, frame.index)
             fr.write_atomically(path, lambda tmp: write_channels(image, channels, tmp))
@@ -252,27 +253,29 @@ def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers
 
     tasks = [(f, b, s, b) for f in todo for b, s in enumerate(passes)]
     progress.update(0, 0, work_total, 0)
-    if ray is None:
-        for frame, batch, s, seed in tasks:
-            if frame.index not in pending:
-                continue                    # an earlier pass of it failed
+    try:
+        if ray is None:
+            for frame, batch, s, seed in tasks:
+                if frame.index not in pending:
+                    continue                    # an earlier pass of it failed
+                try:
+                    image = render_batch(local.show(frame), s, seed)
+                    error = None
+                except Exception as e:
+                    image, error = None, f"{type(e).__name__}: {_first_line(e)}"
+                on_done((frame, batch, s, seed), image, error, 1, {os.getpid(): frame.index})
+        else:
+            local = None                        # the workers hold their own
+            farm = RayFarm(ray, count, variant, scene, varying, uses, prepare, retries=retries)
             try:
-                image = render_batch(local.show(frame), s, seed)
-                error = None
-            except Exception as e:
-                image, error = None, f"{type(e).__name__}: {_first_line(e)}"
-            on_done((frame, batch, s, seed), image, error, 1, {os.getpid(): frame.index})
-    else:
-        local = None                        # the workers hold their own
-        farm = RayFarm(ray, count, variant, scene, varying, uses, prepare, retries=retries)
-        try:
-            farm.run(tasks, on_done)
-            result.workers = list(farm.pids)
-        finally:
-            farm.close()
-    progress.finish()
-    if kind == "video" and not result.failed:
-        fr.write_video(output, [video[f.index] for f in plan if f.index in video], fps)
+                farm.run(tasks, on_done)
+                result.workers = list(farm.pids)
+            finally:
+                farm.close()
+    finally:
+        progress.finish()
+        if video is not None:
+            video.close()                       # renamed into place only when complete
     result.rendered.sort()
     result.outputs = _outputs(output, kind, plan)
     result.seconds = clock.time() - start

@@ -137,19 +137,42 @@ def write_atomically(path, write):
     return path
 
 
-def write_video(path, images, fps):
-    """8-bit sRGB frames (H x W x 3 uint8, in order) to an .mp4 (H.264 through imageio-ffmpeg)
-    or a .gif (imageio's Pillow writer), atomically."""
-    import imageio.v2 as imageio
+class VideoWriter:
+    """A video written as its frames come, in frame order whatever order they finish in
+    (only those ahead of the next one wait in memory), to a temporary file that
+    :meth:`close` renames into place, or removes when the video is not complete.
 
-    def write(tmp):
-        if tmp.lower().endswith(".gif"):
-            imageio.mimsave(tmp, list(images), format="GIF", duration=1000.0 / fps, loop=0)
+    path: the .mp4 (H.264 through imageio-ffmpeg) or .gif (imageio's Pillow writer);
+    indices: the frames' indices, in order; fps: frames per second.
+    """
+
+    def __init__(self, path, indices, fps):
+        import imageio.v2 as imageio
+        self.path, self.order, self.waiting = path, list(indices), {}
+        self.tmp = atomic_path(path)
+        if path.lower().endswith(".gif"):
+            self.writer = imageio.get_writer(self.tmp, format="GIF", mode="I",
+                                             duration=1000.0 / fps, loop=0)
         else:
             # H.264 (yuv420p) needs even sizes: macro_block_size 2 rescales odd ones a pixel.
-            with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264",
-                                    quality=8, macro_block_size=2,
-                                    ffmpeg_log_level="error") as w:
-                for image in images:
-                    w.append_data(image)
-    return write_atomically(path, write)
+            self.writer = imageio.get_writer(self.tmp, format="FFMPEG", fps=fps,
+                                             codec="libx264", quality=8, macro_block_size=2,
+                                             ffmpeg_log_level="error")
+
+    def add(self, index, image):
+        """Frame ``index`` (H x W x 3 uint8, sRGB)."""
+        self.waiting[index] = image
+        while self.order and self.order[0] in self.waiting:
+            self.writer.append_data(self.waiting.pop(self.order.pop(0)))
+
+    def close(self):
+        """Commit the video if every frame came, else remove it; returns whether it was."""
+        complete = not self.order
+        try:
+            self.writer.close()
+        finally:
+            if complete:
+                commit(self.tmp, self.path)
+            elif os.path.exists(self.tmp):
+                os.remove(self.tmp)
+        return complete

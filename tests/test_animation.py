@@ -267,3 +267,11 @@ def test10_unnamed_integrator_parameter_is_edited_in_place(tmp_path):
     assert ref.ok
     assert np.array_equal(exr(tmp_path / "g_1.exr"), exr(tmp_path / "ref.exr"))
     assert np.abs(exr(tmp_path / "g_0.exr") - exr(tmp_path / "g_1.exr")).mean() > 1e-2
+
+
+def test11_a_video_missing_a_frame_is_not_written(scene, tmp_path):
+    pytest.importorskip("imageio")
+    r = mitsdf.render_frames(scene, str(tmp_path / "v.gif"), TIMES[:3],
+                             {"radius": "-1 if frame == 1 else 0.8"}, quiet=True)
+    assert sorted(r.failed) == [1] and r.outputs == []
+    assert os.listdir(tmp_path) == ["ball.xml"]              # no video, no temporary file

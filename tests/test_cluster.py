@@ -116,3 +116,21 @@ def test04_a_failing_frame_is_reported_and_the_others_are_written(cluster, scene
     assert sorted(os.listdir(tmp_path)) == ["ball.xml", "f_0.png", "f_1.png", "f_3.png"]
     assert out.split() == [str(tmp_path / f"f_{i}.png") for i in (0, 1, 3)]
     assert "workers busy" in err                          # the one progress bar
+
+
+def test05_cluster_address_joins_a_running_cluster(cluster, scene, tmp_path):
+    # Another process (the CLI) joins this module's cluster at its address, as a user's
+    # command would join a cluster of machines.
+    import subprocess
+    import sys
+    address = cluster.get_runtime_context().gcs_address
+    r = subprocess.run([sys.executable, "-m", "mitsdf.cli", "render", scene, "-o",
+                        str(tmp_path / "c_%02d.exr"), "--frames", "0:0.4:0.2", "--spp", "4",
+                        "--quiet", "--cluster", address, "-D", "beta=0.05 + 0.3*t",
+                        "-D", "x=0.25*frame - 0.6"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == [str(tmp_path / f"c_{i:02d}.exr") for i in range(2)]
+    mitsdf.render_frames(scene, str(tmp_path / "s_%02d.exr"), TIMES[:2], DEFINES, spp=4,
+                         quiet=True)
+    frames_equal(str(tmp_path / "c_%02d.exr"), str(tmp_path / "s_%02d.exr"), 2)
