@@ -7,6 +7,7 @@ renders. A frame that raises is reported (its index and error) and the others go
 result lists the failures.
 """
 
+import math
 import os
 import sys
 import time as clock
@@ -137,6 +138,10 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
     # ---- every refusal first, cheapest first
     if workers is not None and workers < 1:
         raise ClusterError(f"--workers must be >= 1 (got {workers})")
+    if workers is not None and cluster is not None:
+        raise ClusterError("give --workers or --cluster, not both")
+    if not fps > 0:
+        raise fr.FramesError(f"--fps must be > 0 (got {fps})")
     if spp is not None and spp < 1:
         raise fr.FramesError(f"--spp must be >= 1 (got {spp})")
     if batch_spp is not None and batch_spp < 1:
@@ -173,8 +178,7 @@ def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers
     from mitsdf.frame_scene import FrameScene
     if mi.variant() != variant:
         mitsdf.register(variant)
-    from mitsdf.render import channel_names, combine_batches, render_batch, srgb8, \
-        write_channels
+    from mitsdf.render import channel_names, render_batch
 
     result = Result()
     todo = plan
@@ -195,18 +199,13 @@ def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers
     sensor = first.sensors()[0]
     samples = spp or sensor.sampler().sample_count()
     size = sensor.film().crop_size()
-    pixels = int(size[0]) * int(size[1])
     count = None
     if ray is not None:
-        cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
-        count = workers or cpus
-        if count > cpus:        # more one-CPU actors than CPUs would wait forever
-            stream.write(f"mitsdf: the Ray cluster has {cpus} CPUs: {cpus} workers, not "
-                         f"{count}\n")
-            count = cpus
+        count = _worker_count(ray, workers, stream)
         if batch_spp is None and len(todo) < count:
-            batch_spp = -(-samples // -(-count // len(todo)))   # enough passes for all
-    passes = batch_plan(pixels, samples, pass_samples, batch_spp)
+            # Fewer frames than workers: each frame in as many passes as keep all busy.
+            batch_spp = math.ceil(samples / math.ceil(count / len(todo)))
+    passes = batch_plan(int(size[0]) * int(size[1]), samples, pass_samples, batch_spp)
     channels = channel_names(first)
     result.edited = local.edited
     # Hold no reference to the scene: a reload must free it first (its instance ids are in
@@ -214,72 +213,103 @@ def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers
     del first, sensor
 
     progress = Progress(len(todo), count, quiet, stream)
-    pending = {f.index: [None] * len(passes) for f in todo}
-    video = fr.VideoWriter(output, [f.index for f in todo], fps) if kind == "video" else None
-
-    def finished(frame, images):
-        image = combine_batches(images, passes)
-        if video is not None:
-            video.add(frame.index, np.asarray(srgb8(image, channels)))
-        else:
-            path = fr.frame_path(output, frame.index)
-            fr.write_atomically(path, lambda tmp: write_channels(image, channels, tmp))
-        result.rendered.append(frame.index)
-
-    def failed(frame, error):
-        if frame.index not in result.failed:
-            result.failed[frame.index] = error
-            pending.pop(frame.index, None)
-            progress.say(f"mitsdf: frame {frame.index} failed: {error}")
-
-    work_total, work_done = len(todo) * len(passes), [0]
-
-    def on_done(task, image, error, busy, in_flight):
-        frame, batch, _, _ = task
-        work_done[0] += 1
-        if error is not None:
-            failed(frame, error)
-        elif frame.index in pending:
-            pending[frame.index][batch] = image
-            if all(i is not None for i in pending[frame.index]):
-                try:
-                    finished(frame, pending.pop(frame.index))
-                except Exception as e:
-                    failed(frame, f"{type(e).__name__}: {e}")
-        frames_done = len(result.rendered) + len(result.failed)
-        progress.update(frames_done, work_done[0], work_total, busy)
-        if on_progress is not None:
-            on_progress(frames_done, busy, in_flight)
-
-    tasks = [(f, b, s, b) for f in todo for b, s in enumerate(passes)]
-    progress.update(0, 0, work_total, 0)
+    sink = _Frames(output, kind, todo, passes, channels, fps, result, progress, on_progress)
+    tasks = [(f, b, s, b) for f in todo for b, s in enumerate(passes)]   # pass b: seed b
     try:
         if ray is None:
             for frame, batch, s, seed in tasks:
-                if frame.index not in pending:
+                if not sink.wanted(frame):
                     continue                    # an earlier pass of it failed
                 try:
-                    image = render_batch(local.show(frame), s, seed)
-                    error = None
+                    image, error = render_batch(local.show(frame), s, seed), None
                 except Exception as e:
                     image, error = None, f"{type(e).__name__}: {_first_line(e)}"
-                on_done((frame, batch, s, seed), image, error, 1, {os.getpid(): frame.index})
+                sink.done((frame, batch, s, seed), image, error, 1, {os.getpid(): frame.index})
         else:
             local = None                        # the workers hold their own
             farm = RayFarm(ray, count, variant, scene, varying, uses, prepare, retries=retries)
             try:
-                farm.run(tasks, on_done)
+                farm.run(tasks, sink.done)
                 result.workers = list(farm.pids)
             finally:
                 farm.close()
     finally:
-        progress.finish()
-        if video is not None:
-            video.close()                       # renamed into place only when complete
+        sink.close()
     result.rendered.sort()
     result.outputs = _outputs(output, kind, plan)
     result.seconds = clock.time() - start
     return result
+
+
+def _worker_count(ray, workers, stream):
+    """The actors to start: ``workers``, or one per CPU of the cluster, and never more than
+    its CPUs (one-CPU actors beyond them would wait forever)."""
+    cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+    count = workers or cpus
+    if count > cpus:
+        stream.write(f"mitsdf: the Ray cluster has {cpus} CPUs: {cpus} workers, not "
+                     f"{count}\n")
+        count = cpus
+    return count
+
+
+class _Frames:
+    """Where the passes go as they end, in any order: a frame whose passes are all in is
+    averaged (in pass order) and written, or added to the video; a pass that raised fails its
+    frame (reported at once, the others go on). Keeps the progress bar and ``result``."""
+
+    def __init__(self, output, kind, todo, passes, channels, fps, result, progress,
+                 on_progress):
+        self.output, self.passes, self.channels = output, passes, channels
+        self.result, self.progress, self.on_progress = result, progress, on_progress
+        self.pending = {f.index: [None] * len(passes) for f in todo}
+        self.video = fr.VideoWriter(output, [f.index for f in todo], fps) \
+            if kind == "video" else None
+        self.work_done, self.work_total = 0, len(todo) * len(passes)
+        progress.update(0, 0, self.work_total, 0)
+
+    def wanted(self, frame):
+        return frame.index in self.pending
+
+    def done(self, task, image, error, busy, in_flight):
+        """A pass ended: ``task`` (frame, pass, spp, seed), its image or its ``error``,
+        the workers still ``busy`` and ``in_flight`` (pid -> frame index)."""
+        frame, batch, _, _ = task
+        self.work_done += 1
+        if error is not None:
+            self._fail(frame, error)
+        elif frame.index in self.pending:
+            self.pending[frame.index][batch] = image
+            if all(i is not None for i in self.pending[frame.index]):
+                try:
+                    self._finish(frame, self.pending.pop(frame.index))
+                except Exception as e:      # a write that failed (disk full) fails the frame
+                    self._fail(frame, f"{type(e).__name__}: {e}")
+        frames_done = len(self.result.rendered) + len(self.result.failed)
+        self.progress.update(frames_done, self.work_done, self.work_total, busy)
+        if self.on_progress is not None:
+            self.on_progress(frames_done, busy, in_flight)
+
+    def _finish(self, frame, images):
+        from mitsdf.render import combine_batches, srgb8, write_channels
+        image = combine_batches(images, self.passes)
+        if self.video is not None:
+            self.video.add(frame.index, np.asarray(srgb8(image, self.channels)))
+        else:
+            fr.write_atomically(fr.frame_path(self.output, frame.index),
+                                lambda tmp: write_channels(image, self.channels, tmp))
+        self.result.rendered.append(frame.index)
+
+    def _fail(self, frame, error):
+        if frame.index not in self.result.failed:
+            self.result.failed[frame.index] = error
+            self.pending.pop(frame.index, None)
+            self.progress.say(f"mitsdf: frame {frame.index} failed: {error}")
+
+    def close(self):
+        self.progress.finish()
+        if self.video is not None:
+            self.video.close()              # renamed into place only when complete
 
 
 def _outputs(output, kind, plan):

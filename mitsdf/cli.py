@@ -54,7 +54,7 @@ def parse_define(text):
 def build_parser():
     p = Parser(prog="mitsdf", description="SDF rendering with Mitsuba 3")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
-    r = sub.add_parser("render", help="render a scene to PNG or EXR")
+    r = sub.add_parser("render", help="render a scene to PNG or EXR, numbered frames or a video")
     r.add_argument("scene")
     r.add_argument("-o", "--output", required=True)
     r.add_argument("--spp", type=int, help="samples per pixel (default: the scene's sampler)")
@@ -115,12 +115,6 @@ def check_render_args(args):
         raise CLIError(f"--pass-samples must be >= 1 (got {args.pass_samples})")
     if args.time is not None and args.frames is not None:
         raise CLIError("give --time or --frames, not both")
-    if args.workers is not None and args.cluster is not None:
-        raise CLIError("give --workers or --cluster, not both")
-    if args.workers is not None and args.workers < 1:
-        raise CLIError(f"--workers must be >= 1 (got {args.workers})")
-    if not args.fps > 0:
-        raise CLIError(f"--fps must be > 0 (got {args.fps})")
     check_output(args.output)
 
 
