@@ -118,3 +118,18 @@ def plane(q, unit_normal, uv_scale):
     s, t = mi.coordinate_system(unit_normal)
     inv = dr.rcp(uv_scale)
     return mi.Point2f(dr.dot(q, s) * inv, dr.dot(q, t) * inv), s * uv_scale, t * uv_scale
+
+
+def around_axis(q, axis, origin, length):
+    """uv of a solid of revolution about the segment from ``origin`` along the unit ``axis``
+    of ``length`` (capsule, cylinder, cone): u the angle about the axis (0 along s of
+    ``mi.coordinate_system(axis)``, increasing toward its t), v = the point's position along
+    the axis clamped to [0, 1] (the caps and a capsule's ends take v = 0 or 1);
+    dp_du = 2 pi (axis x r), r the radial part, dp_dv = length * axis."""
+    s, t = mi.coordinate_system(axis)
+    rel = q - origin
+    along = dr.dot(rel, axis)
+    radial = rel - along * axis
+    u = _turns(dr.atan2(dr.dot(radial, t), dr.dot(radial, s)))
+    v = dr.clip(along / length, 0.0, 1.0)
+    return mi.Point2f(u, v), dr.cross(axis, radial) * TWO_PI, axis * length

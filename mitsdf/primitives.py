@@ -65,3 +65,65 @@ def ellipsoid(q, radii):
 def plane(q, unit_normal, offset):
     """exact: solid on the side opposite the normal."""
     return dr.dot(unit_normal, q) - offset
+
+
+def capsule(q, a, b, radius):
+    """exact: distance to the segment [a, b] minus the radius (a != b)."""
+    pa, ba = q - a, b - a
+    h = dr.clip(dr.dot(pa, ba) / dr.squared_norm(ba), 0.0, 1.0)
+    return safe_norm(pa - ba * h) - radius
+
+
+def cylinder(q, radius, half_height):
+    """exact (Quilez's capped cylinder, along y): in the (radial, axial) half-plane, the
+    distance to the rectangle [0, radius] x [-half_height, half_height]."""
+    d = mi.Vector2f(safe_norm(mi.Vector2f(q.x, q.z)) - radius, dr.abs(q.y) - half_height)
+    return dr.minimum(dr.maximum(d.x, d.y), 0.0) + safe_norm(dr.maximum(d, 0.0))
+
+
+def cone(q, half_height, radius_bottom, radius_top):
+    """exact (capped cone along y): radius ``radius_bottom`` at y = -half_height,
+    ``radius_top`` at +half_height. A solid of revolution: its distance is that of the point
+    (radial, y) to the trapezoid (0, -h), (r1, -h), (r2, h), (0, h) in the meridian half-plane,
+    the nearest of its two caps and its side, negative inside."""
+    x, y = safe_norm(mi.Vector2f(q.x, q.z)), q.y
+    h, r1, r2 = half_height, radius_bottom, radius_top
+    # A cap's distance is |y -+ h| over the cap, written so (not as a root of its square):
+    # its derivative stays exact where the polish evaluates it, a hair from the surface.
+    bottom = _cap(x - r1, y + h)
+    top = _cap(x - r2, y - h)
+    # The side from (r1, -h) to (r2, h), direction k = (r2 - r1, 2 h).
+    kx, ky = r2 - r1, 2.0 * h
+    px, py = x - r1, y + h
+    t = dr.clip((px * kx + py * ky) / (kx * kx + ky * ky), 0.0, 1.0)
+    side = safe_norm(mi.Vector2f(px - kx * t, py - ky * t))
+    inside = (dr.abs(y) < h) & (px * ky - py * kx < 0.0)
+    d = dr.minimum(dr.minimum(bottom, top), side)
+    return dr.select(inside, -d, d)
+
+
+def _cap(dx, dy):
+    """Distance to a cap segment in the meridian plane: dx the radial offset past its rim,
+    dy the axial offset from its plane."""
+    return dr.select(dx <= 0.0, dr.abs(dy), safe_norm(mi.Vector2f(dx, dy)))
+
+
+def _edge(a, b, c, size):
+    """Distance from (a, b, c) to the edge from size e_a to size e_b: the nearest point
+    (size - u) e_a + u e_b has u = (b - a + size) / 2, clamped to the edge."""
+    u = dr.clip(0.5 * (b - a + size), 0.0, size)
+    return safe_norm(mi.Vector3f(a - size + u, b - u, c))
+
+
+def octahedron(q, size):
+    """exact (vertices at distance ``size`` on the axes, |x| + |y| + |z| <= size). In the
+    first octant (by symmetry), m = x + y + z - size: where the point's projection onto the
+    face plane, p - m / 3, lies in the face (every coordinate >= 0; always so inside), the
+    distance is m / sqrt(3); else the nearest point is on one of the face's three edges."""
+    p = dr.abs(q)
+    m = p.x + p.y + p.z - size
+    third = m * (1.0 / 3.0)
+    on_face = (p.x >= third) & (p.y >= third) & (p.z >= third)
+    edge = dr.minimum(dr.minimum(_edge(p.x, p.y, p.z, size), _edge(p.y, p.z, p.x, size)),
+                      _edge(p.z, p.x, p.y, size))
+    return dr.select(on_face, m * 0.5773502691896258, edge)
