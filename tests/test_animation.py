@@ -4,9 +4,12 @@ frame), numbered frames and videos, atomic writes and --resume, a failing frame.
 
 import os
 
+import math
+
 import drjit as dr
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import mitsuba as mi
 
@@ -100,6 +103,63 @@ def test02_disallowed_parts_are_named(text, named):
     with pytest.raises(ExpressionError) as e:
         expressions.parse("v", text)
     assert named in str(e.value) and "not allowed" in str(e.value)
+
+
+# Expressions of the allowed grammar, each built with the function it means (text, f(t,
+# frame)): a reference that shares nothing with the checker nor with simpleeval.
+_LEAF = st.one_of(
+    st.sampled_from([("t", lambda t, n: t), ("frame", lambda t, n: n),
+                     ("pi", lambda t, n: math.pi)]),
+    st.floats(0.1, 9.0).map(lambda v: round(v, 3)).map(lambda v: (repr(v), lambda t, n: v)))
+_UNARY = {"sin": ("sin({})", math.sin), "cos": ("cos({})", math.cos),
+          "exp": ("exp(({})*0.1)", lambda x: math.exp(x * 0.1)),
+          "sqrt": ("sqrt(abs({}))", lambda x: math.sqrt(abs(x))), "abs": ("abs({})", abs)}
+_BINARY = {"+": lambda a, b: a + b, "-": lambda a, b: a - b, "*": lambda a, b: a * b}
+
+
+def _unary(name, child):
+    form, f = _UNARY[name]
+    return form.format(child[0]), lambda t, n: f(child[1](t, n))
+
+
+def _binary(a, op, b):
+    return f"({a[0]} {op} {b[0]})", lambda t, n: _BINARY[op](a[1](t, n), b[1](t, n))
+
+
+def _pair(name, a, b):
+    f = min if name == "min" else max
+    return f"{name}({a[0]}, {b[0]})", lambda t, n: f(a[1](t, n), b[1](t, n))
+
+
+def _tree(children):
+    return st.one_of(st.builds(_unary, st.sampled_from(sorted(_UNARY)), children),
+                     st.builds(_binary, children, st.sampled_from(sorted(_BINARY)), children),
+                     st.builds(_pair, st.sampled_from(["min", "max"]), children, children))
+
+
+EXPRESSIONS = st.recursive(_LEAF, _tree, max_leaves=6)
+
+
+@settings(max_examples=150, deadline=None)
+@given(EXPRESSIONS, st.floats(-3, 3), st.integers(0, 500))
+def test02b_allowed_expressions_pass_and_agree_with_python(expr, t, frame):
+    text, meaning = expr
+    d = expressions.parse("v", text)
+    if not d.is_expression:                  # a bare number: plain, passed through
+        assert d.evaluate(t, frame) == text and float(text) > 0
+        return
+    assert d.evaluate(t, frame) == [pytest.approx(meaning(t, frame), rel=1e-12, abs=1e-12)]
+
+
+@settings(max_examples=100, deadline=None)
+@given(EXPRESSIONS, st.from_regex(r"[a-z_][a-z0-9_]{0,6}", fullmatch=True))
+def test02c_any_other_name_is_refused_and_named(expr, name):
+    text = expr[0]
+    if name in expressions.VARIABLES or name in expressions.NAMES \
+            or name in expressions.FUNCTIONS:
+        return
+    with pytest.raises(ExpressionError, match=f"'{name}' is not allowed"):
+        expressions.parse("v", f"({text}) * {name} + t")
 
 
 def test03_frames_and_patterns():

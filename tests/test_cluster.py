@@ -134,3 +134,17 @@ def test05_cluster_address_joins_a_running_cluster(cluster, scene, tmp_path):
     mitsdf.render_frames(scene, str(tmp_path / "s_%02d.exr"), TIMES[:2], DEFINES, spp=4,
                          quiet=True)
     frames_equal(str(tmp_path / "c_%02d.exr"), str(tmp_path / "s_%02d.exr"), 2)
+
+
+def test06_workers_start_and_stop_their_own_local_cluster(scene, tmp_path):
+    # Last in the module: without a running session, --workers 2 starts a local cluster of
+    # two CPUs and ends it (the module's fixture only shuts down what is left).
+    if ray.is_initialized():
+        ray.shutdown()
+    r = mitsdf.render_frames(scene, str(tmp_path / "o_%02d.exr"), TIMES[:3], DEFINES, spp=4,
+                             workers=2, quiet=True)
+    assert r.ok and len(set(r.workers)) == 2, r.failed
+    assert not ray.is_initialized()
+    mitsdf.render_frames(scene, str(tmp_path / "s_%02d.exr"), TIMES[:3], DEFINES, spp=4,
+                         quiet=True)
+    frames_equal(str(tmp_path / "o_%02d.exr"), str(tmp_path / "s_%02d.exr"), 3)
