@@ -148,7 +148,15 @@ def test02b_allowed_expressions_pass_and_agree_with_python(expr, t, frame):
     if not d.is_expression:                  # a bare number: plain, passed through
         assert d.evaluate(t, frame) == text and float(text) > 0
         return
-    assert d.evaluate(t, frame) == [pytest.approx(meaning(t, frame), rel=1e-12, abs=1e-12)]
+    try:
+        want = meaning(t, frame)
+    except OverflowError:                    # exp(exp(89 * 0.1) * 0.1)
+        want = math.inf
+    if not math.isfinite(want):              # refused, never written to the XML as inf
+        with pytest.raises(ExpressionError):
+            d.evaluate(t, frame)
+        return
+    assert d.evaluate(t, frame) == [pytest.approx(want, rel=1e-12, abs=1e-12)]
 
 
 @settings(max_examples=100, deadline=None)

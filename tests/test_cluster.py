@@ -96,7 +96,7 @@ def test03_a_worker_killed_mid_run_loses_nothing(cluster, scene, tmp_path):
     r = mitsdf.render_frames(scene, out, TIMES, DEFINES, spp=32, workers=2, quiet=True,
                              on_progress=kill_one, prepare=slow_load)
     assert killed, "no worker was busy to kill"
-    assert killed[0][1] == 1                               # frame 1 was in flight
+    assert killed[0][1] in (0, 1)                          # the first two run together
     killed = [pid for pid, _ in killed]
     assert r.ok and r.rendered == list(range(len(TIMES))), r.failed
     assert killed[0] not in r.workers                     # Ray restarted it: a new process
