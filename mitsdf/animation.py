@@ -67,12 +67,13 @@ class Progress:
 class Result:
     """What :func:`render_frames` did: ``outputs`` (the files written, in order), ``rendered``
     and ``skipped`` (frame indices; skipped: complete on disk with ``resume``), ``failed``
-    (index -> "Error: message"), ``edited`` (the defines edited in place, not reloaded) and
-    ``workers`` (the worker pids, empty when serial)."""
+    (index -> "Error: message"), ``edited`` (the defines edited in place, not reloaded),
+    ``workers`` (the worker pids, empty when serial), ``seconds`` (the call's wall time) and
+    ``busy_seconds`` (the workers' time on their tasks, summed: edits, loads and renders)."""
 
     def __init__(self):
         self.outputs, self.rendered, self.skipped, self.failed = [], [], [], {}
-        self.edited, self.workers, self.seconds = [], [], 0.0
+        self.edited, self.workers, self.seconds, self.busy_seconds = [], [], 0.0, 0.0
 
     @property
     def ok(self):
@@ -220,11 +221,13 @@ def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers
             for frame, batch, s, seed in tasks:
                 if not sink.wanted(frame):
                     continue                    # an earlier pass of it failed
+                began = clock.perf_counter()
                 try:
                     image, error = render_batch(local.show(frame), s, seed), None
                 except Exception as e:
                     image, error = None, f"{type(e).__name__}: {_first_line(e)}"
-                sink.done((frame, batch, s, seed), image, error, 1, {os.getpid(): frame.index})
+                sink.done((frame, batch, s, seed), image, error, 1, {os.getpid(): frame.index},
+                          clock.perf_counter() - began)
         else:
             local = None                        # the workers hold their own
             farm = RayFarm(ray, count, variant, scene, varying, uses, prepare, retries=retries)
@@ -271,11 +274,13 @@ class _Frames:
     def wanted(self, frame):
         return frame.index in self.pending
 
-    def done(self, task, image, error, busy, in_flight):
+    def done(self, task, image, error, busy, in_flight, seconds=0.0):
         """A pass ended: ``task`` (frame, pass, spp, seed), its image or its ``error``,
-        the workers still ``busy`` and ``in_flight`` (pid -> frame index)."""
+        the workers still ``busy``, ``in_flight`` (pid -> frame index) and the ``seconds``
+        its worker spent on it."""
         frame, batch, _, _ = task
         self.work_done += 1
+        self.result.busy_seconds += seconds
         if error is not None:
             self._fail(frame, error)
         elif frame.index in self.pending:

@@ -106,16 +106,19 @@ class FrameWorker:
         return os.getpid()
 
     def render(self, frame, spp, seed):
-        """Pass ``seed`` (``spp`` samples per pixel) of ``frame``: (pid, float32 image)."""
+        """Pass ``seed`` (``spp`` samples per pixel) of ``frame``: (pid, float32 image,
+        seconds spent here: the frame's edit or load and the render)."""
         from mitsdf.render import render_batch
+        start = time.perf_counter()
         self.dr.set_thread_count(self.pool)
         scene = self.scene.show(frame)
         if self.threads:
             self.dr.set_thread_count(self.threads)
         try:
-            return os.getpid(), render_batch(scene, spp, seed)
+            image = render_batch(scene, spp, seed)
         finally:
             self.dr.set_thread_count(self.pool)
+        return os.getpid(), image, time.perf_counter() - start
 
 
 class RayFarm:
@@ -136,8 +139,9 @@ class RayFarm:
 
     def run(self, tasks, on_done):
         """Render ``tasks`` ((frame, batch, spp, seed) ...), each actor one at a time, and
-        call ``on_done(task, image, error, busy, in_flight)`` as each ends (image None where it
-        raised; ``in_flight`` maps a busy worker's pid to its frame's index)."""
+        call ``on_done(task, image, error, busy, in_flight, seconds)`` as each ends (image
+        None where it raised; ``in_flight`` maps a busy worker's pid to its frame's index;
+        ``seconds`` the worker's time on the task)."""
         ray, pending, running = self.ray, list(reversed(tasks)), {}
         idle = list(range(len(self.actors)))
         while pending or running:
@@ -150,12 +154,12 @@ class RayFarm:
             w, task = running.pop(ready[0])
             idle.append(w)
             try:
-                pid, image = ray.get(ready[0])
+                pid, image, seconds = ray.get(ready[0])
                 self.pids[w], error = pid, None
             except Exception as e:          # the task raised (Ray wraps it): this frame fails
-                image, error = None, _cause(e)
+                image, error, seconds = None, _cause(e), 0.0
             in_flight = {self.pids[v]: t[0].index for v, t in running.values()}
-            on_done(task, image, error, len(running), in_flight)
+            on_done(task, image, error, len(running), in_flight, seconds)
 
     def close(self):
         for a in self.actors:

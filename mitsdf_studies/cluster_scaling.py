@@ -62,7 +62,8 @@ def run_frames(scene, folder, workers):
     first = next(t for d, t in stamps if d >= 1)
     return {"wall_s": wall, "frames_per_min": 60 * FRAMES / wall,
             "steady_frames_per_min": 60 * (FRAMES - 1) / (stamps[-1][1] - first),
-            "edited": r.edited}
+            "task_s": r.busy_seconds / FRAMES,
+            "busy_fraction": r.busy_seconds / (workers * wall), "edited": r.edited}
 
 
 def task_overhead(ray, n=400):
@@ -130,6 +131,7 @@ def report(res):
     eff = res["efficiency"]
     f1, f2 = res["frame_s"]["1"], res["frame_s"]["2"]
     ratio = res["workers"]["2"]["frames_per_min"] / res["workers"]["1"]["frames_per_min"]
+    slow = res["workers"]["2"]["task_s"] / res["workers"]["1"]["task_s"]
     lines = [
         "# Frames on Ray workers",
         "",
@@ -144,18 +146,26 @@ def report(res):
         f"(`-D beta=\"{DEFINES['beta']}\" -D box_x=\"{DEFINES['box_x']}\"`). Each worker is "
         "one Ray actor with 1 CPU (its renders on one Dr.Jit thread); a frame is one task.",
         "",
-        "| workers | wall time (s) | frames / min | steady frames / min (first frame to last) |",
-        "| --- | --- | --- | --- |",
+        "| workers | wall time (s) | frames / min | steady frames / min (first frame to "
+        "last) | a frame on its worker (s) | workers' time on tasks / (workers x wall) |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
     for k in ("1", "2"):
         w = res["workers"][k]
         lines.append(f"| {k} | {w['wall_s']:.1f} | {w['frames_per_min']:.1f} | "
-                     f"{w['steady_frames_per_min']:.1f} |")
+                     f"{w['steady_frames_per_min']:.1f} | {w['task_s']:.2f} | "
+                     f"{w['busy_fraction']:.0%} |")
     lines += [
         "",
         f"Scaling efficiency (frames per minute with 2 workers / twice those with 1): "
         f"**{eff['wall']:.0%}** over the whole run, {eff['steady']:.0%} at the steady rate. "
-        f"Wall times include starting the actors and each worker's first load and compile.",
+        f"Wall times include starting the actors and each worker's first load and compile. "
+        f"The last two columns say where the time went: the workers spent "
+        f"{res['workers']['2']['busy_fraction']:.0%} of the wall time inside their tasks "
+        f"(the frame's edit or reload and its render), and with two at once a frame took "
+        f"x{slow:.2f} the time it took one worker alone"
+        + (": the second worker found no free core, the time went to the machine's other "
+           "work, not to Ray." if slow > 1.5 else ": the workers ran side by side."),
         "",
         f"Without Ray, one frame in this process takes {f1 * 1e3:.0f} ms on one Dr.Jit "
         f"thread and {f2 * 1e3:.0f} ms on two (the least of 3, before the runs; "
