@@ -164,8 +164,10 @@ def report(res):
         f"{res['workers']['2']['busy_fraction']:.0%} of the wall time inside their tasks "
         f"(the frame's edit or reload and its render), and with two at once a frame took "
         f"x{slow:.2f} the time it took one worker alone"
-        + (": the second worker found no free core, the time went to the machine's other "
-           "work, not to Ray." if slow > 1.5 else ": the workers ran side by side."),
+        + (": the two workers did not get a core each (the machine's other work took its "
+           "share, see the control below), which is where the efficiency went; Ray's part is "
+           "at most the rest of the busy fraction." if slow > 1.2
+           else ": the workers ran side by side."),
         "",
         f"Without Ray, one frame in this process takes {f1 * 1e3:.0f} ms on one Dr.Jit "
         f"thread and {f2 * 1e3:.0f} ms on two (the least of 3, before the runs; "
@@ -173,8 +175,8 @@ def report(res):
         f"ms after): a second core gave x{f1 / f2:.2f} here, so x{f1 / f2:.2f} is the "
         f"most 2 workers could give; they gave x{ratio:.2f} (load average "
         f"{res['meta']['load_after']:.2f} after the runs). The machine's two cores are "
-        "shared with other sessions' test suites: the number to read is Ray's overhead "
-        "below, not the speed-up.",
+        "shared with other sessions' test suites, whose load changes within minutes: "
+        "the numbers that carry over to other machines are Ray's costs below.",
         "",
         "Ray's own cost per task, here:",
         "",
