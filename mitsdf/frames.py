@@ -80,8 +80,11 @@ def output_kind(path):
 
 
 def frame_path(pattern, index):
-    """The file of frame ``index``: ``shot_%04d.png`` -> ``shot_0007.png``."""
-    return _NUMBER_FIELD.sub(lambda m: f"{index:0{m.group(1) or 1}d}", pattern, count=1)
+    """The file of frame ``index``: ``shot_%04d.png`` -> ``shot_0007.png`` (the number is the
+    file name's: a ``%d`` in a folder name stays)."""
+    folder, name = os.path.split(pattern)
+    return os.path.join(folder, _NUMBER_FIELD.sub(lambda m: f"{index:0{m.group(1) or 1}d}",
+                                                  name, count=1))
 
 
 def check_pattern(path, count):

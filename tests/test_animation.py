@@ -176,6 +176,7 @@ def test03_frames_and_patterns():
         frames.parse_frames("1:1:0.5")
     assert frames.frame_path("a/shot_%04d.png", 7) == "a/shot_0007.png"
     assert frames.frame_path("f%d.exr", 12) == "f12.exr"
+    assert frames.frame_path("run_%d/f_%03d.exr", 5) == "run_%d/f_005.exr"
     assert frames.check_pattern("one.png", 1) == "image"
     with pytest.raises(frames.FramesError, match="frame number"):
         frames.check_pattern("x.png", 2)
