@@ -74,8 +74,9 @@ def connect(workers=None, address=None, timeout=DEFAULT_CONNECT_TIMEOUT):
             raise ClusterError(f"cannot join the Ray cluster at {address}: "
                                f"{str(e).splitlines()[0]}") from None
     else:
+        # The embedded cluster is this machine's alone: on loopback, where nothing else joins.
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                 logging_level=logging.ERROR)
+                 logging_level=logging.ERROR, _node_ip_address="127.0.0.1")
     return ray, True
 
 
