@@ -106,10 +106,12 @@ class TracerSettings:
                                     # in closed form (mitsdf.intersections); False: traced
     # The warp fields of silhouette and shadow-edge derivatives (mitsdf.warp; integrators'
     # ``warp`` property): quadrature points per ray and shape, and the weights' regularisers
-    # (world units) of the primary rays' field and of the emitter sample's.
-    warp_points: int = 48
+    # (world units) of the primary rays' field and of the emitter sample's, and the Newton
+    # steps that move each point to its cell's closest approach to the surface.
+    warp_points: int = 16
     warp_epsilon: float = 1e-2
     warp_shadow_epsilon: float = 3e-3
+    warp_refine: int = 1
 
     def __post_init__(self):
         def bad(name, why):
@@ -132,6 +134,8 @@ class TracerSettings:
             bad("fd_step", f"must be > 0 (got {self.fd_step!r})")
         if not isinstance(self.warp_points, int) or self.warp_points < 1:
             bad("warp_points", f"must be an integer >= 1 (got {self.warp_points!r})")
+        if not isinstance(self.warp_refine, int) or self.warp_refine < 0:
+            bad("warp_refine", f"must be an integer >= 0 (got {self.warp_refine!r})")
         for name in ("warp_epsilon", "warp_shadow_epsilon"):
             if not getattr(self, name) > 0:
                 bad(name, f"must be > 0 (got {getattr(self, name)!r})")

@@ -1,4 +1,4 @@
-"""Silhouette derivatives of primary rays (and, ``emitter_term``, the shadow edges cast on what
+"""Silhouette derivatives of primary rays (and, ``first_bounce_terms``, the edges cast on what
 they see): warp fields built from the SDFs, after Vicini, Speierer and Jakob 2022
 ("Differentiable signed distance function rendering"), used by ``sdf_path`` and ``sdf_phong``
 with ``warp`` true (shadow edges: ``sdf_path`` only).
@@ -15,7 +15,9 @@ those of the plain render. The derivative of each sample then has three parts:
 - the filter weight h(x_p - u) at the attached splat position.
 
 The field. At points x_k along the detached primary ray (P stratified points, the tracer
-setting ``warp_points``, through each shape's bounding box, grown by ``GROW``), the level set
+setting ``warp_points``, through each shape's bounding box, grown by ``GROW``, each moved by
+``warp_refine`` Newton steps to its cell's closest approach to the surface: ``_refined``), the
+level set
 of shape i moves with velocity v_k = -(d f / d theta) grad f / |grad f|^2 (f evaluated with
 the attached record at the detached point, grad f detached). Each point is weighted by
 w_k = s(x_k) / (E + |f| + DELTA
@@ -26,7 +28,7 @@ and orthographic alike). V = sum w_k du_k / (W0 + sum w_k). At a silhouette the 
 concentrate at the grazing point, where v is the silhouette's motion (a bias of order E / R
 relative, R the curvature radius; E the tracer setting ``warp_epsilon``). div V is taken by central differences of V in film space.
 
-Shadow edges (``emitter_term``, integrators with ``EMITTER_WARP``). The emitter sample of the
+Shadow edges (``first_bounce_terms``, integrators with ``EMITTER_WARP``). The emitter sample of the
 first bounce's next-event estimation (the surface the primary ray meets, SDF or native) has
 a direction d; the integral over directions is reparameterised by d' = normalize(d + V),
 V tangent to the sphere of directions, built by the same ``_field`` on the shadow ray (its
@@ -42,22 +44,27 @@ concentrated at the shadow edges (measured with a regulariser of 1e-2 and ``K_EM
 over the small light: -5% to -10%; with K_EM 2, -12% from the normalisation). Measured
 (tests/test_shadow_edges.py, a sphere's shadow on a native floor from a sphere light of
 radius 0.15, 16 spp): radius -2247 (FD -2264), centre -1329 (-1358), a distorted sphere's
-distort_beta 1164 (1159). Not handled: later bounces' shadow edges, the BSDF-sampled side
-of the first bounce's direct light (its MIS share), delta emitters (point, spot, directional:
-their shadow edges need a warp in the shading point, not in the sample), a textured
-emitter's radiance along d' (evaluated at d). Cost (that scene, 48x48 at 16 spp, 2 cores,
-warm, 96 points): forward gradient render 42 -> 63 ms, reverse 32 -> 39 ms (one shadow ray and one
-attached intersection more per sample, five fields on P points).
+distort_beta 1164 (1159) (at 96 points without the refinement; the tests hold at the
+defaults).
+
+The first bounce's BSDF sample gets the same treatment (its direction fixed in the world,
+the origin the attached surface point): N = bsdf(d') / pdf(d) * L_i * (1 + div V -
+detach(div V)), L_i the radiance that arrived through d (detached). It carries the edges the
+bounce ray sees (a rippled surface occluding itself, other shapes' outlines) for every depth
+behind it. Measured on a distorted sphere (alpha 6, beta 0.1) under a constant environment,
+sdf_path depth 2, 32x32: d/d distort_beta went from -4.4% to -0.5% of finite differences
+with it (``mitsdf_studies.distorted_derivatives``). Not handled: later bounces' edges, delta
+emitters (point, spot, directional: their shadow edges need a warp in the shading point, not
+in the sample), a textured emitter's radiance along d' (evaluated at d). Cost: two more
+fields of five rays per sample, and one attached intersection.
 
 Limits: the level-set motion is the silhouette's motion only where the surface is smooth: at
 sharp edges (sdf_box) the warp is biased (measured: -15% on a box's half extent); box-bounded
 shapes only (planes take no part); points are not cut at the first hit, so
 a silhouette hidden behind another shape still warps the pixels in front of it (biased where a
 hidden silhouette lies close to a visible one); pinhole sensors (no aperture); a reconstruction
-filter other than ``box``. Forward and reverse mode. Cost: ``docs/bench``, "Warp" (measured on a
-distorted sdf_sphere at 48x48, 16 spp: a forward gradient render 8.5 ms without the warp,
-182 ms with 48 points, 305 ms with 96; reverse 8.3, 144 and 282 ms; error against finite
-differences 4.7% at 24 points, 1.4% at 48, 1.2% at 96).
+filter other than ``box``. Forward and reverse mode. Cost and error against the settings:
+``docs/bench``, "Warp".
 The points of all rays are one wide array, summed per ray by a scatter-add: the kernel holds
 one distance and gradient evaluation per shape, not P.
 """
@@ -79,7 +86,8 @@ DELTA = 1.0        # weight of the grazing term (grad f . d)^2 / |grad f|^2
 W0 = 1.0           # background weight: V tends to 0 far from every surface
 H_JAC = 1e-2       # film-space step (pixels) of the camera Jacobian
 H_DIV = 5e-2       # film-space step (pixels) of the divergence
-# The emitter sample's field (``emitter_term``) must vanish at the edge of the emitter as seen
+REFINE_FD = 1e-2   # step (of a cell) of the finite difference in the points' Newton steps
+# The emitter sample's field (``first_bounce_terms``) must vanish at the edge of the emitter as seen
 # from the shading point (a discontinuity that does not move): its background weight is that
 # of a point K_EM * EPS_EM from the surface, so that V is a shadow edge's motion within a few
 # EPS_EM of its grazing point (a bias of 1 / K_EM^3 at most) and tends to 0 beyond.
@@ -117,7 +125,29 @@ def _perp(v, d):
     return v - dr.dot(v, d) * d
 
 
-def _field(pairs, ray, jo, jd, points, eps, moving=None, w0=W0):
+def _refined(record, o, d, t, cell, steps):
+    """The points t moved by ``steps`` Newton steps on (grad f . d)(t) = 0 towards the closest
+    approach to the surface within their own cells [t - cell/2, t + cell/2] (local ray o + t
+    d; only towards minima of f, where the step's curvature is positive).
+
+    Why: the weights peak at a silhouette's grazing point within a width of order
+    sqrt(eps) / curvature, far narrower than a cell of a distorted shape's box (measured:
+    0.03 against 0.07 for alpha 6). Stratified points there sample the peak's flanks, where the
+    level sets' velocities are those of other parts of the surface: d/d distort_beta was 7.7%
+    below finite differences with 48 points (flat-shaded, 32^2), and more points converged
+    slowly (1.8% at 192). Moved to the closest approach, 16 points gave 0.1%. The clip keeps
+    each point in its cell, so V stays continuous as a grazing point crosses cells."""
+    lo, hi = t - 0.5 * cell, t + 0.5 * cell
+    h = REFINE_FD * dr.maximum(cell, 1e-6)
+    for _ in range(steps):
+        phi = dr.dot(local_gradient(record, dr.fma(d, t, o)), d)
+        dphi = (dr.dot(local_gradient(record, dr.fma(d, t + h, o)), d) - phi) / h
+        step = dr.select(dphi > 0, -phi / dr.maximum(dphi, 1e-20), 0.0)
+        t = dr.clip(t + step, lo, hi)
+    return t
+
+
+def _field(pairs, ray, jo, jd, points, eps, moving=None, w0=W0, refine=0):
     """V at the rays ``ray`` (detached; points o + t d, 0 <= t <= maxt, d not necessarily
     normalised), with Jacobian columns jo, jd (d origin / du, d d / du): the ``points`` points
     of each ray in one wide array (ray-major), summed per ray. ``moving``: (o, d) attached
@@ -149,7 +179,7 @@ def _field(pairs, ray, jo, jd, points, eps, moving=None, w0=W0):
         valid = t1 > t0
         # Rays missing the box (t0, t1 maybe infinite): harmless finite points of weight 0.
         t0, t1 = dr.select(valid, t0, 0.0), dr.select(valid, t1, 0.0)
-        t = t0 + frac * (t1 - t0)
+        t = _refined(record, o_l, d_l, t0 + frac * (t1 - t0), (t1 - t0) / points, refine)
         q = dr.fma(d_l, t, o_l)
         # The distance once per point: attached (for the level set's motion below); its
         # primal is the detached record's value at the same point.
@@ -224,7 +254,8 @@ def reparameterise(scene, sensor, pos, time, settings):
     jo5 = tuple(_gather(j, idx) for j in jo)
     jd5 = tuple(_gather(j, idx) for j in jd)
     ray5 = mi.Ray3f(dr.detach(ray5.o), dr.detach(ray5.d))
-    V5 = _field(pairs, ray5, jo5, jd5, settings.warp_points, settings.warp_epsilon)
+    V5 = _field(pairs, ray5, jo5, jd5, settings.warp_points, settings.warp_epsilon,
+                refine=settings.warp_refine)
 
     def part(i):
         return _gather(V5, dr.arange(mi.UInt32, n) + i * n)
@@ -240,14 +271,65 @@ def _sdf_pairs(scene):
     return [(r, a) for r, a in pairs if a is not None and r.bound[0] == "box"]
 
 
-def emitter_term(integ, scene, sampler, ray, ray_att):
-    """The shadow edges of the first bounce's next-event estimation: N - detach(N) (primal 0),
-    N that sample's contribution with its direction d warped, d' = normalize(d + V) (V primal
-    0, perpendicular to d), times the Jacobian 1 + div V - detach(div V), all else detached
-    (``sample``'s replay differentiates the rest); or None where no SDF parameter has
-    gradients enabled. The sample is the one ``integ.sample`` draws first (the sampler's next
-    2-D sample), at the surface that the primary rays ``ray`` meet (``ray_att``: attached).
-    Call with gradients suspended."""
+def _direction_warp(integ, pairs, si, si_att, d, dist, infinite, moving_d=None):
+    """V (world, tangent to the sphere of directions at ``d``) and the Jacobian
+    1 + div V - detach(div V) of the direction field of the rays from the surface points
+    ``si`` along ``d`` (up to ``dist``; ``infinite``: no end), built by ``_field`` (its
+    Jacobian: the tangent frame of d, the origin fixed). The rays' own motion at a fixed
+    sample, where they have one: from the attached point ``si_att.p`` along
+    ``moving_d(o_att, o, d, dist, infinite)`` (attached); None: the rays do not move (the
+    replay's spawned rays are detached). Call with gradients resumed."""
+    e1, e2 = mi.coordinate_system(d)
+    n = dr.width(d)
+    idx = dr.arange(mi.UInt32, 5 * n) % n
+    which = dr.arange(mi.UInt32, 5 * n) // n
+    a, b = mi.Float(0.0), mi.Float(0.0)
+    for i, (x, y) in enumerate(((H_EM, 0.0), (-H_EM, 0.0), (0.0, H_EM), (0.0, -H_EM))):
+        a = dr.select(which == i + 1, x, a)
+        b = dr.select(which == i + 1, y, b)
+    e1_5, e2_5 = _gather(e1, idx), _gather(e2, idx)
+    d5 = dr.normalize(_gather(dr.detach(d), idx) + a * e1_5 + b * e2_5)
+    o5 = _gather(dr.detach(si.p), idx)
+    dist5 = dr.gather(mi.Float, dist, idx)
+    inf5 = dr.gather(mi.Bool, infinite, idx)
+    ray5 = mi.Ray3f(o5, d5)
+    ray5.maxt = dr.select(inf5, dr.largest(mi.Float), dist5)
+    o_att = _gather(si_att.p, idx)
+    zero = mi.Vector3f(0.0)
+    eps = integ.settings.warp_shadow_epsilon
+    moving = None if moving_d is None else (o_att, moving_d(o_att, o5, d5, dist5, inf5))
+    V5 = _field(pairs, ray5, (zero, zero), (e1_5, e2_5), integ.settings.warp_points, eps,
+                moving, 1.0 / (K_EM * eps) ** 3, integ.settings.warp_refine)
+
+    def part(i):
+        return _gather(V5, dr.arange(mi.UInt32, n) + i * n)
+
+    V = part(0)
+    div = ((part(1).x - part(2).x) + (part(3).y - part(4).y)) / (2.0 * H_EM)
+    return V.x * e1 + V.y * e2, 1.0 + div
+
+
+def first_bounce_terms(integ, scene, sampler, ray, ray_att, L):
+    """The edges that SDF shapes cast on the first bounce's two samples, as terms added to
+    the splatted radiance (primal 0), or None where no SDF parameter has gradients enabled:
+
+    - the emitter sample (next-event estimation: shadow edges), N = mis * bsdf(d') * weight
+      * (1 + div V - detach(div V)) with d' = normalize(d + V);
+    - the BSDF sample (what the bounce ray sees: self-occlusion of a rippled surface, other
+      shapes' outlines), N = bsdf(d') / pdf(d) * L_i * (1 + div V - detach(div V)), L_i the
+      radiance that arrived through d (detached: L less the primary hit's emission and its
+      emitter sample's contribution, divided by the BSDF weight).
+
+    V is primal 0, everything but V and div V detached, the visibility that of d: ``sample``'s
+    replay differentiates the rest. The samples are those ``integ.sample`` draws at depth 0
+    (the sampler's next 2-D sample for the emitter, then a 1-D and a 2-D one for the BSDF), at
+    the surface that the primary rays ``ray`` meet (``ray_att``: attached), whose sampled
+    radiance ``L`` is. Call with gradients suspended.
+
+    Why the BSDF sample: on a distorted sphere (alpha 6, beta 0.1) lit by a constant
+    environment through sdf_path at depth 2, d/d distort_beta was 4% below finite
+    differences without it (the bounce rays' occlusion by neighbouring ripples), where the
+    flat-shaded sphere's silhouettes alone were right to 0.1%."""
     with dr.resume_grad():
         pairs = _sdf_pairs(scene)
         if not pairs:
@@ -259,55 +341,46 @@ def emitter_term(integ, scene, sampler, ray, ray_att):
     if integ.hide_emitters:
         on &= calls.emitter(si) == None   # noqa: E711 (sample() skips those hits)
     bsdf = calls.bsdf(si)
-    on &= mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
-    ds, em_weight = scene.sample_emitter_direction(si, sampler.clone().next_2d(), False, on)
-    on &= (ds.pdf != 0.0) & ~ds.delta & dr.any(em_weight != 0.0)
-    on &= integ.visible(scene, si, ds, on)
+    ctx = mi.BSDFContext()
+    draws = sampler.clone()
+    ds, em_weight = scene.sample_emitter_direction(si, draws.next_2d(), False, on)
+    bs, bsdf_weight = bsdf.sample(ctx, si, draws.next_1d(), draws.next_2d(), on)
+    on_em = on & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+    on_em &= (ds.pdf != 0.0) & ~ds.delta & dr.any(em_weight != 0.0)
+    on_em &= integ.visible(scene, si, ds, on_em)
     infinite = ~dr.isfinite(ds.dist) | \
         mi.has_flag(ds.emitter.flags(), mi.EmitterFlags.Infinite)
-    # The field in the tangent plane of the sphere of directions: coordinates (a, b) of
-    # normalize(d + a e1 + b e2); its Jacobian columns e1, e2 (of the ray's direction: the
-    # origin does not move with (a, b)).
-    e1, e2 = mi.coordinate_system(ds.d)
-    n = dr.width(ds.d)
-    idx = dr.arange(mi.UInt32, 5 * n) % n
-    which = dr.arange(mi.UInt32, 5 * n) // n
-    a, b = mi.Float(0.0), mi.Float(0.0)
-    for i, (x, y) in enumerate(((H_EM, 0.0), (-H_EM, 0.0), (0.0, H_EM), (0.0, -H_EM))):
-        a = dr.select(which == i + 1, x, a)
-        b = dr.select(which == i + 1, y, b)
-    e1_5, e2_5 = _gather(e1, idx), _gather(e2, idx)
-    d5 = dr.normalize(_gather(ds.d, idx) + a * e1_5 + b * e2_5)
-    o5 = _gather(si.p, idx)
-    dist5 = dr.gather(mi.Float, ds.dist, idx)
-    inf5 = dr.gather(mi.Bool, infinite, idx)
-    ray5 = mi.Ray3f(o5, d5)
-    ray5.maxt = dr.select(inf5, dr.largest(mi.Float), dist5)
+    # What the emitter sample and the primary hit's own emission gave (as sample() adds them).
+    val_em, pdf_em = bsdf.eval_pdf(ctx, si, si.to_local(ds.d), on_em)
+    Lr_dir = dr.select(on_em, mis_weight(ds.pdf, pdf_em) * val_em * em_weight, 0.0)
+    Le = calls.direction_sample(si, dr.zeros(mi.SurfaceInteraction3f)).emitter.eval(si, on)
+    d_b = si.to_world(bs.wo)
+    on_b = on & (integ.max_depth > 1) & (bs.pdf > 0) & \
+        ~mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+    L_i = dr.select(on_b & (bsdf_weight > 0), (L - Le - Lr_dir) / bsdf_weight, 0.0)
+    on_b &= dr.any(L_i != 0.0)
     with dr.resume_grad():
-        # The shadow ray's own motion at a fixed sample, as ``sample`` attaches it (prb's):
-        # from the attached surface point towards a fixed point of a finite emitter, along a
-        # fixed direction for an infinite one.
-        o_att = _gather(si_att.p, idx)
-        pivot = dr.fma(d5, dist5, o5)
-        d_att = dr.select(inf5, d5, dr.normalize(dr.select(inf5, d5, pivot) - o_att))
-        zero = mi.Vector3f(0.0)
-        eps = integ.settings.warp_shadow_epsilon
-        V5 = _field(pairs, ray5, (zero, zero), (e1_5, e2_5), integ.settings.warp_points, eps,
-                    (o_att, d_att), 1.0 / (K_EM * eps) ** 3)
+        def towards_emitter(o_att, o, d, dist, infinite):
+            # prb's attachment of the emitter sample: towards a fixed point of a finite
+            # emitter, along a fixed direction for an infinite one.
+            pivot = dr.fma(d, dist, o)
+            return dr.select(infinite, d, dr.normalize(dr.select(infinite, d, pivot) - o_att))
 
-        def part(i):
-            return _gather(V5, dr.arange(mi.UInt32, n) + i * n)
-
-        V = part(0)
-        div = ((part(1).x - part(2).x) + (part(3).y - part(4).y)) / (2.0 * H_EM)
-        V = V.x * e1 + V.y * e2
-        det = 1.0 + div
-    with dr.resume_grad(V, det):
-        # As the loop's emitter sample at depth 0 (throughput 1), through V and det only.
+        V, det = _direction_warp(integ, pairs, si, si_att, ds.d, ds.dist, infinite,
+                                 towards_emitter)
+        # The bounce ray leaves the attached surface point along a fixed direction: the
+        # velocity is the level sets' relative to that point (the surface it starts on does
+        # not move with respect to it, so the field vanishes there).
+        V_b, det_b = _direction_warp(integ, pairs, si, si_att, d_b, mi.Float(dr.inf),
+                                     mi.Bool(True), lambda o_att, o, d, dist, infinite: d)
+    with dr.resume_grad(V, det, V_b, det_b):
         d = dr.replace_grad(ds.d, dr.normalize(ds.d + V))
-        bsdf_val, bsdf_pdf = bsdf.eval_pdf(mi.BSDFContext(), si, si.to_local(d), on)
-        N = mis_weight(ds.pdf, bsdf_pdf) * bsdf_val * em_weight * det
-        N = dr.select(on, N, 0.0)
+        bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, si.to_local(d), on_em)
+        N = dr.select(on_em, mis_weight(ds.pdf, bsdf_pdf) * bsdf_val * em_weight * det, 0.0)
+        d2 = dr.replace_grad(d_b, dr.normalize(d_b + V_b))
+        val_b = bsdf.eval(ctx, si, si.to_local(d2), on_b)
+        N_b = dr.select(on_b, val_b / dr.select(on_b, bs.pdf, 1.0) * L_i * det_b, 0.0)
+        N = N + N_b
         return N - dr.detach(N)
 
 
@@ -333,7 +406,7 @@ def _primal_pass(integ, scene, sensor, seed, spp):
         # edges of that sample, a term added to the splatted radiance (primal 0).
         N = None
         if getattr(integ, "EMITTER_WARP", False) and integ.max_depth > 1:
-            N = emitter_term(integ, scene, sampler, ray, ray_att)
+            N = first_bounce_terms(integ, scene, sampler, ray, ray_att, L)
     return (sensor, sampler, spp, ray, weight, pos, L, valid, aovs, state_out, u, det, ray_att,
             mi.Spectrum(0.0) if N is None else N)
 

@@ -1,0 +1,112 @@
+"""Derivatives on a distorted shape against finite differences (issue 19's setting): a
+distorted sdf_sphere (alpha 6, beta 0.1), diffuse, lit by a constant environment, through
+``sdf_path`` at max_depth 2 with ``warp``, tent filter, 32x32. The derivative of
+sum(image * W) (W a fixed smooth weight) with respect to ``distort_beta``, ``distort_alpha``
+and ``radius``: forward mode at ``spp`` against central differences of renders at
+``fd_spp``, each difference with the same seed for both sides, averaged over ``fd_seeds``
+seeds (its standard error reported: the differences of one seed scatter by about 1% for
+beta and radius and 6% for alpha at 2048 spp, the alpha derivative being small).
+
+    python -m mitsdf_studies.distorted_derivatives
+
+``mitsdf bench`` runs it as one of its parts; ``tests/test_distorted_derivatives.py`` checks
+beta and radius at a smaller size.
+"""
+
+import statistics
+import sys
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+RES = 32
+KEYS = {"s.distort_beta": 1e-2, "s.distort_alpha": 5e-2, "s.radius": 2e-2}   # key -> FD step
+
+
+def weights(res=RES):
+    yy, xx = np.mgrid[0:res, 0:res] / res
+    return ((0.3 + xx) * (1.0 + 0.3 * np.cos(2.0 * yy)))[..., None] * np.array([1.0, 0.8, 0.6])
+
+
+def scene(spp, res=RES, **integrator):
+    T = mi.ScalarTransform4f
+    return mi.load_dict({
+        "type": "scene",
+        "integrator": {"type": "sdf_path", "max_depth": 2, "warp": True, **integrator},
+        "s": {"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
+              "distort_alpha": 6.0, "distort_beta": 0.1,
+              "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.3}}},
+        "env": {"type": "constant", "radiance": {"type": "rgb", "value": 1.0}},
+        "sensor": {"type": "perspective", "fov": 35,
+                   "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": res, "height": res,
+                            "pixel_format": "rgb", "rfilter": {"type": "tent"}},
+                   "sampler": {"type": "independent", "sample_count": spp}}})
+
+
+def _moved(params, key, base, x):
+    params[key] = base + x
+    params.update()
+
+
+def finite_difference(key, seeds, spp, res=RES):
+    """Mean and standard error over ``seeds`` of (f(+h) - f(-h)) / 2h, each with one seed."""
+    sc = scene(spp, res)
+    w = weights(res)
+    params = mi.traverse(sc)
+    base = type(params[key])(params[key])
+    h = KEYS[key]
+    values = []
+    for seed in seeds:
+        f = []
+        for x in (h, -h):
+            _moved(params, key, base, x)
+            f.append(np.sum(np.array(mi.render(sc, seed=seed, spp=spp), np.float64) * w))
+        values.append((f[0] - f[1]) / (2 * h))
+    _moved(params, key, base, 0.0)
+    err = statistics.stdev(values) / len(values) ** 0.5 if len(values) > 1 else float("nan")
+    return statistics.fmean(values), err
+
+
+def forward(key, seed, spp, res=RES, **integrator):
+    """Forward-mode derivative of sum(image * W) along ``key`` (a fresh scene: a warp render
+    leaves AD state that a second forward pass of the same scene trips over)."""
+    sc = scene(spp, res, **integrator)
+    params = mi.traverse(sc)
+    base = type(params[key])(params[key])
+    theta = mi.Float(0.0)
+    dr.enable_grad(theta)
+    _moved(params, key, base, theta)
+    image = mi.render(sc, params, seed=seed, spp=spp)
+    dr.forward(theta)
+    return float(np.sum(np.array(dr.grad(image), np.float64) * weights(res)))
+
+
+def run(spp=1024, fd_spp=2048, fd_seeds=(11, 12, 13, 14), tiny=False, progress=lambda s: None):
+    if tiny:
+        spp, fd_spp, fd_seeds = 16, 64, (11, 12)
+    rows = {}
+    for key in KEYS:
+        fd, fd_err = finite_difference(key, fd_seeds, fd_spp)
+        fwd = [forward(key, seed, spp) for seed in (7, 8)]
+        value = statistics.fmean(fwd)
+        rows[key] = {"warp": value, "warp_seeds": fwd, "fd": fd, "fd_stderr": fd_err,
+                     "rel_error": abs(value - fd) / abs(fd)}
+        progress(f"distorted derivatives: {key}")
+    return {"res": RES, "spp": spp, "fd_spp": fd_spp, "fd_seeds": list(fd_seeds),
+            "fd_steps": KEYS, "rows": rows}
+
+
+def main():
+    mi.set_variant("llvm_ad_rgb")
+    import mitsdf
+    mitsdf.register()
+    out = run(progress=lambda s: sys.stderr.write(s + "\n"))
+    for key, r in out["rows"].items():
+        print(f"{key}: warp {r['warp']:.3f}, FD {r['fd']:.3f} +- {r['fd_stderr']:.3f}, "
+              f"rel error {r['rel_error']:.3f}")
+
+
+if __name__ == "__main__":
+    main()

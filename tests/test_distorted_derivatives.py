@@ -1,0 +1,28 @@
+"""Derivatives on a distorted shape (issue 19): a distorted sdf_sphere (alpha 6, beta 0.1),
+diffuse, under a constant environment, sdf_path at max_depth 2 with warp, tent filter,
+32x32 (``mitsdf_studies.distorted_derivatives``). d/d distort_beta and d/d radius of a
+weighted image sum, forward mode against central finite differences (each of one seed for
+both sides, averaged over four seeds; one seed's scatter by about 1.5%), within 3%. The alpha derivative is small (the
+ripples' motions cancel) and its differences scatter by 6% per seed at 2048 spp: it is
+measured in docs/bench with more seeds, not here.
+
+Before the warp's points were moved to their cells' closest approach and the first bounce's
+BSDF sample was warped, d/d distort_beta was 11% below the differences in this setting."""
+
+import pytest
+
+from mitsdf_studies import distorted_derivatives as dd
+
+
+@pytest.mark.parametrize("key", ["s.distort_beta", "s.radius"])
+def test01_distorted_sphere_derivative_matches_finite_differences(key):
+    fd, fd_err = dd.finite_difference(key, seeds=(11, 12, 13, 14), spp=1024)
+    warp = 0.5 * (dd.forward(key, 7, 512) + dd.forward(key, 8, 512))
+    assert abs(warp - fd) <= 0.03 * abs(fd), (warp, fd, fd_err)
+
+
+def test02_without_the_warp_the_derivative_is_far_off():
+    """The test above can fail: the interior terms alone miss most of the derivative."""
+    fd, _ = dd.finite_difference("s.distort_beta", seeds=(11,), spp=256)
+    plain = dd.forward("s.distort_beta", 7, 64, warp=False)
+    assert abs(plain - fd) > 0.2 * abs(fd)
