@@ -22,10 +22,10 @@ import numpy as np
 
 import mitsdf
 from mitsdf.tracer import PRESETS, TracerSettings
-from mitsdf_studies import frozen, many, warp_trade
+from mitsdf_studies import distorted_derivatives, frozen, many, warp_trade
 from mitsdf_studies.gradient_cost import gradient_cost
 from mitsdf_studies.peers import path_peer, peers
-from mitsdf_studies.profile import profile, threads
+from mitsdf_studies.profile import profile, sphere_breakdown, threads
 from mitsdf_studies.bench_report import write_report
 from mitsdf_studies.timing import progress, render, timed
 from mitsdf_studies.workloads import (ACCURATE, T, full_scene_workload, grazing_workload,
@@ -168,6 +168,9 @@ def run(out, tiny=False):
     # ---- threads, and where the full scene's time goes
     results["threads"] = threads(work_full, runs)
     results["profile"] = profile(full, runs)
+    results["sphere_breakdown"] = sphere_breakdown(res, runs)
+    progress("distorted derivatives")
+    results["distorted"] = distorted_derivatives.run(tiny=tiny)
     progress("profile")
     dr.set_flag(dr.JitFlag.KernelHistory, False)
     results["targets"] = targets(results)
@@ -223,18 +226,22 @@ def recompiles_on_edit(work, integ):
 # measured value, and the report says which are met.
 TARGETS = [
     ("sphere time / analytic", "<=", 1.0),
+    ("sphere time / analytic, sdf_phong's default (soft) shadows", "<=", 1.0),
     ("sdfgrid64 time / sphere", ">=", 8.0),
     ("sdfgrid64 error / sphere", ">=", 100.0),
     ("numpy time / sphere", ">=", 100.0),
-    ("sdf_path Cornell time / path", "<=", 1.5),
+    ("sdf_path Cornell time / path", "<=", 1.0),
     ("full scene ms", "<=", 150.0),
     ("first frame s", "<=", 3.0),
     ("kernels recompiled by edits", "==", 0),
     ("gradient render / primal (512^2 sphere)", "<=", 4.0),
     ("N=64 first frame s", "<=", 3.0),
     ("N=256 first frame s", "<=", 3.0),
-    ("N=64 time / analytic", "<=", 2.0),
-    ("N=256 time / analytic", "<=", 2.0),
+    ("N=64 time / analytic", "<=", 1.5),
+    ("N=256 time / analytic", "<=", 1.5),
+    ("warp gradient / plain gradient, cheapest setting within 2% error", "<=", 4.0),
+    ("warp error at the default settings", "<=", 0.02),
+    ("distorted sphere derivatives (beta, alpha, radius), largest error vs FD", "<=", 0.03),
     ("N=256 growth / analytic growth (from N=1)", "<=", 1.5),
     ("1-sphere frame beside a 256-sphere scene / alone", "<=", 1.1),
     ("1-sphere sdf_path frame beside a 256-sphere scene / alone", "<=", 1.1),
@@ -263,6 +270,16 @@ def targets(r):
     }
     values["gradient render / primal (512^2 sphere)"] = (r["gradient"]["gradient_ms"]
                                                         / r["gradient"]["primal_ms"])
+    values["sphere time / analytic, sdf_phong's default (soft) shadows"] = (
+        p["sdf_soft"]["ms"] / p["analytic_soft"]["ms"])
+    cost, _ = warp_trade.cost_at_error(r["warp"])
+    if cost is not None:
+        values["warp gradient / plain gradient, cheapest setting within 2% error"] = cost
+    default = [row for row in r["warp"]["rows"] if row.get("default")]
+    if default:
+        values["warp error at the default settings"] = default[0]["rel_error"]
+    values["distorted sphere derivatives (beta, alpha, radius), largest error vs FD"] = max(
+        row["rel_error"] for row in r["distorted"]["rows"].values())
     values.update(many_values(r["many"]))
     # A --tiny run has no 64 or 256 shapes: those targets are left out, not guessed.
     return {name: {"op": op, "limit": limit, "value": values[name],

@@ -137,6 +137,10 @@ def write_report(r, out):
     for k, label in [("analytic", "Mitsuba analytic `sphere`"),
                      ("sdf", "mitsdf `sdf_sphere` (default: closed form)"),
                      ("sdf_traced", "mitsdf `sdf_sphere`, sphere-traced (`closed_form` false)"),
+                     ("analytic_soft", "Mitsuba analytic `sphere`, `shadows` soft (a native "
+                                       "shape's shadow is one ray test)"),
+                     ("sdf_soft", "mitsdf `sdf_sphere`, `shadows` soft (sdf_phong's default: "
+                                  "a penumbra march; RMSE against the analytic soft row)"),
                      ("grid64", "Mitsuba `sdfgrid` 64^3"), ("grid128", "Mitsuba `sdfgrid` 128^3"),
                      ("numpy", "NumPy float32 sphere tracer")]:
         lines.append(f"| {label} | {p[k]['ms']:.1f} | {p[k]['ms'] / p['sdf']['ms']:.2f} | "
@@ -163,15 +167,35 @@ def write_report(r, out):
     lines += ["", f"## Warp: silhouette-derivative error against time ({wt['res']}^2, "
               f"{wt['spp']} spp, flat-shaded distorted sphere, d/d `{wt['param']}`)", "",
               f"Reference: finite differences at {wt['fd_spp']} spp, h {wt['fd_h']:g}: "
-              f"{wt['fd']:.1f}. Settings `warp_points` and `warp_epsilon` of the integrators "
-              "(`mitsdf_studies/warp_trade.py`).", "",
-              "| warp | points | epsilon | derivative | error vs FD | forward ms | reverse ms |",
-              "|---|---|---|---|---|---|---|"]
+              f"{wt['fd']:.1f}. Settings `warp_points`, `warp_refine` (Newton steps that move "
+              "each point to its cell's closest approach) and `warp_epsilon` of the integrators "
+              "(`mitsdf_studies/warp_trade.py`); the default row in bold.", "",
+              "| warp | points | refine | epsilon | derivative | error vs FD | forward ms | "
+              "reverse ms | x plain |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    plain = next(row for row in wt["rows"] if not row["warp"])
+    base = 0.5 * (plain["forward_ms"] + plain["reverse_ms"])
     for row in wt["rows"]:
-        lines.append(f"| {'on' if row['warp'] else 'off'} | {row['points'] or '-'} | "
-                     f"{row['epsilon'] if row['epsilon'] is not None else '-'} | "
-                     f"{row['derivative']:.1f} | {100 * row['rel_error']:.1f}% | "
-                     f"{row['forward_ms']:.1f} | {row['reverse_ms']:.1f} |")
+        b = "**" if row.get("default") else ""
+        cells = [("on" if row["warp"] else "off"), row["points"] or "-",
+                 "-" if row.get("refine") is None else row["refine"],
+                 row["epsilon"] if row["epsilon"] is not None else "-",
+                 f"{row['derivative']:.1f}", f"{100 * row['rel_error']:.1f}%",
+                 f"{row['forward_ms']:.1f}", f"{row['reverse_ms']:.1f}",
+                 f"{0.5 * (row['forward_ms'] + row['reverse_ms']) / base:.1f}"]
+        lines.append("| " + " | ".join(f"{b}{c}{b}" for c in cells) + " |")
+    dd = r.get("distorted")
+    if dd:
+        lines += ["", f"## Derivatives on a distorted shape ({dd['res']}^2, sdf_path depth 2, "
+                  "warp, tent filter; distorted sphere alpha 6, beta 0.1 under a constant "
+                  "environment)", "",
+                  f"Forward mode at {dd['spp']} spp (mean of seeds 7 and 8) against central "
+                  f"differences at {dd['fd_spp']} spp averaged over seeds {dd['fd_seeds']} "
+                  "(`mitsdf_studies/distorted_derivatives.py`):", "",
+                  "| parameter | warp | FD | FD standard error | error |", "|---|---|---|---|---|"]
+        for key, row in dd["rows"].items():
+            lines.append(f"| `{key}` | {row['warp']:.2f} | {row['fd']:.2f} | "
+                         f"{row['fd_stderr']:.2f} | {100 * row['rel_error']:.1f}% |")
     mr = r["many"]
     lines += ["", f"## Many shapes ({mr['meta']['res']}^2, 1 spp, {mr['meta']['integrator']}; a "
               "grid of spheres on a floor, every fourth SDF sphere distorted)", "",
@@ -234,6 +258,26 @@ def write_report(r, out):
                               f"x{soft / full['limit']:.2f}: every "
                               f"part would have to shrink by that factor.")
             lines.append("")
+    sb = r.get("sphere_breakdown")
+    if sb:
+        ms = sb["ms"]
+        lines += [f"## Where one sphere's frame goes ({sb['res']}^2, 1 spp, sdf_phong)", "",
+                  "The same frame with one part added at a time, timed interleaved:", "",
+                  "| frame | ms |", "|---|---|"] + [f"| {k} | {v:.2f} |" for k, v in ms.items()]
+        keys = list(ms)
+        film, cf, marched, polished, shadowed = (ms[k] for k in keys)
+        peak = sb["fma_per_s"]
+        lines += ["", f"Film, camera rays and the sun: {film:.2f} ms; the closed-form hit with "
+                  f"its normal and shading: {cf - film:.2f} ms more; marching instead: "
+                  f"{marched - film:.2f} ms more; the polish: {polished - marched:.2f} ms; soft "
+                  f"shadows: {shadowed - cf:.2f} ms.",
+                  "", f"The march alone: {sb['steps'] / sb['rays']:.1f} steps per ray, "
+                  f"{sb['steps_per_s'] / 1e6:.0f} M steps/s; the machine's peak measured in "
+                  f"the same backend (chains of FMAs): {peak / 1e9:.1f} G FMA/s, i.e. "
+                  f"{peak / sb['steps_per_s']:.0f} FMAs per step of the peak's time. A step of "
+                  "the sphere's march is a transform-free distance (a norm), the relative "
+                  "tolerance test, the step and the loop's bookkeeping over SIMD lanes that "
+                  "end at different steps (the loop runs while any lane of a packet runs).", ""]
     lines += ["## Presets", "",
               "`quality` on `sdf_phong`, `sdf_path` and `mitsdf render --quality`: time and error "
               "on each workload (columns as in the sweeps below).", ""]

@@ -18,17 +18,25 @@ def peers(res, runs):
     integ = analytic.integrator(TracerSettings())
     ref_img = render(analytic.scene, integ)
     renders = {}
-    for kind in ("analytic", "sdf", "sdf_traced", "grid64", "grid128"):
+    soft_ref = None
+    for kind in ("analytic", "sdf", "sdf_traced", "analytic_soft", "sdf_soft", "grid64",
+                 "grid128"):
+        # *_soft: sdf_phong's default shadows (soft): the SDF sphere marches its penumbra, a
+        # native sphere casts a hard shadow (one ray test), in the same scene and look.
+        base = kind.replace("_traced", "").replace("_soft", "")
         work = (analytic if kind == "analytic" else
-                sphere_workload("sdf" if kind == "sdf_traced" else kind, res))
+                sphere_workload(base, res, "soft" if kind.endswith("_soft") else "none"))
         integ = work.integrator(TracerSettings(closed_form=kind != "sdf_traced"))
         renders[kind] = functools.partial(render, work.scene, integ)
         img = renders[kind]()
-        rows[kind] = {"rmse_vs_analytic": float(np.sqrt(np.mean((img - ref_img) ** 2)))}
-    # The three renders of one sphere interleaved (their ratios are the targets); the grids,
+        if kind == "analytic_soft":
+            soft_ref = img
+        ref = soft_ref if kind.endswith("_soft") else ref_img
+        rows[kind] = {"rmse_vs_analytic": float(np.sqrt(np.mean((img - ref) ** 2)))}
+    # The renders of one sphere interleaved (their ratios are the targets); the grids,
     # each several times slower, on their own: interleaved with them, the sphere's renders
     # ran 40% slower (6.6 against 4.6 ms), their caches evicted.
-    spheres = ("analytic", "sdf", "sdf_traced")
+    spheres = ("analytic", "sdf", "sdf_traced", "analytic_soft", "sdf_soft")
     times = timed_together({k: renders[k] for k in spheres}, runs)
     times.update({k: timed(renders[k], runs) for k in renders if k not in spheres})
     for kind, ms in times.items():

@@ -1,5 +1,6 @@
 """The warp's trade: silhouette-derivative error against time, over the tracer settings
-``warp_points`` and ``warp_epsilon`` (``mitsdf.warp``), as ``mitsdf bench`` reports it.
+``warp_points``, ``warp_refine`` and ``warp_epsilon`` (``mitsdf.warp``), as ``mitsdf bench``
+reports it.
 
 Workload: a flat-shaded distorted ``sdf_sphere`` (alpha 4, beta 0.08; ``sdf_phong``,
 ambient light only) on a black background, gaussian film filter, 16 spp, so that the
@@ -18,7 +19,8 @@ from mitsdf.tracer import TracerSettings
 SPP, FD_SPP, FD_H, SEED = 16, 256, 1e-2, 7
 BETA = 0.08
 KEY = "s.distort_beta"
-POINTS = (8, 24, 48, 96, 192)
+POINTS = (4, 8, 16, 32, 48)
+REFINE = (0, 1)
 EPSILONS = (3e-3, 1e-2, 3e-2)
 
 
@@ -90,22 +92,38 @@ def _derivatives(scene, weights, runs):
 def run(res=48, runs=5, tiny=False, progress=lambda s: None):
     weights = _weights(res)
     fd = _finite_difference(res, weights)
-    points = (8, 96) if tiny else POINTS
+    points = (4, 16) if tiny else POINTS
     epsilons = (1e-2,) if tiny else EPSILONS
     default = TracerSettings()
-    configs = ([(p, default.warp_epsilon) for p in points]
-               + [(default.warp_points, e) for e in epsilons if e != default.warp_epsilon])
+    configs = ([(p, n, default.warp_epsilon) for n in REFINE for p in points]
+               + [(default.warp_points, default.warp_refine, e) for e in epsilons
+                  if e != default.warp_epsilon])
     rows = []
     plain, plain_fwd, plain_rev = _derivatives(_scene(res), weights, runs)
-    rows.append({"warp": False, "points": None, "epsilon": None, "derivative": plain,
-                 "rel_error": abs(plain - fd) / abs(fd), "forward_ms": plain_fwd,
-                 "reverse_ms": plain_rev})
-    for p, e in configs:
+    rows.append({"warp": False, "points": None, "refine": None, "epsilon": None,
+                 "derivative": plain, "rel_error": abs(plain - fd) / abs(fd),
+                 "forward_ms": plain_fwd, "reverse_ms": plain_rev})
+    for p, n, e in configs:
         value, fwd_ms, rev_ms = _derivatives(
-            _scene(res, warp=True, warp_points=p, warp_epsilon=e), weights, runs)
-        rows.append({"warp": True, "points": p, "epsilon": e, "derivative": value,
+            _scene(res, warp=True, warp_points=p, warp_refine=n, warp_epsilon=e), weights, runs)
+        rows.append({"warp": True, "points": p, "refine": n, "epsilon": e, "derivative": value,
                      "rel_error": abs(value - fd) / abs(fd), "forward_ms": fwd_ms,
-                     "reverse_ms": rev_ms})
-        progress(f"warp: points {p}, epsilon {e:g}")
+                     "reverse_ms": rev_ms,
+                     "default": (p, n, e) == (default.warp_points, default.warp_refine,
+                                              default.warp_epsilon)})
+        progress(f"warp: points {p}, refine {n}, epsilon {e:g}")
     return {"res": res, "spp": SPP, "param": KEY, "fd": fd, "fd_spp": FD_SPP, "fd_h": FD_H,
             "rows": rows}
+
+
+def cost_at_error(result, limit=0.02):
+    """(cost, row) of the cheapest warp setting whose error is within ``limit``: cost the
+    mean of its forward and reverse times over the plain gradient render's; (None, None)
+    where none is."""
+    plain = next(r for r in result["rows"] if not r["warp"])
+    base = 0.5 * (plain["forward_ms"] + plain["reverse_ms"])
+    ok = [r for r in result["rows"] if r["warp"] and r["rel_error"] <= limit]
+    if not ok:
+        return None, None
+    row = min(ok, key=lambda r: r["forward_ms"] + r["reverse_ms"])
+    return 0.5 * (row["forward_ms"] + row["reverse_ms"]) / base, row

@@ -43,7 +43,9 @@ def sphere_grid(n):
     return mi.TensorXf(np.ascontiguousarray(sdf.transpose(2, 1, 0))[..., None].astype(np.float32))
 
 
-def sphere_workload(kind, res):
+def sphere_workload(kind, res, shadows="none"):
+    """One sphere lit by a sun: ``kind`` "sdf", "analytic" or "gridN" (Mitsuba's sdfgrid at
+    N^3); ``shadows`` the sdf_phong look ("soft" is its default)."""
     shape = {"sdf": {"type": "sdf_sphere"}, "analytic": {"type": "sphere"}}.get(kind)
     if shape is None:
         n = int(kind[4:])
@@ -54,7 +56,7 @@ def sphere_workload(kind, res):
                           "sun": {"type": "directional", "direction": LIGHT["direction"],
                                   "irradiance": {"type": "rgb", "value": LIGHT["irradiance"]}},
                           "s": shape})
-    return Workload(f"sphere:{kind}", scene, dict(shadows="none"), reference="sphere")
+    return Workload(f"sphere:{kind}", scene, dict(shadows=shadows), reference="sphere")
 
 
 def showcase_xml():
