@@ -275,7 +275,7 @@ def write_report(r, out):
                   f"{sb['steps_per_s'] / 1e6:.0f} M steps/s; the machine's peak measured in "
                   f"the same backend (chains of FMAs): {peak / 1e9:.1f} G FMA/s, i.e. "
                   f"{peak / sb['steps_per_s']:.0f} FMAs per step of the peak's time. A step of "
-                  "the sphere's march is a transform-free distance (a norm), the relative "
+                  "the sphere's march evaluates its distance (a norm), the relative "
                   "tolerance test, the step and the loop's bookkeeping over SIMD lanes that "
                   "end at different steps (the loop runs while any lane of a packet runs).", ""]
     lines += ["## Presets", "",
