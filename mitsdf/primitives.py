@@ -84,28 +84,31 @@ def cylinder(q, radius, half_height):
 def cone(q, half_height, radius_bottom, radius_top):
     """exact (capped cone along y): radius ``radius_bottom`` at y = -half_height,
     ``radius_top`` at +half_height. A solid of revolution: its distance is that of the point
-    (radial, y) to the trapezoid (0, -h), (r1, -h), (r2, h), (0, h) in the meridian half-plane,
-    the nearest of its two caps and its side, negative inside."""
+    (radial, y) to the trapezoid (0, -h), (r1, -h), (r2, h), (0, h) in the meridian half-plane.
+    The solid is convex, so inside (and on the surface) the distance is the largest of the
+    signed distances to the three boundary lines, the caps' planes and the side's line (the
+    mirror side, across the axis, is never the larger for radial >= 0); outside it is the
+    distance to the nearest of the three segments, each written in its own frame (the offset
+    along it past its ends, the signed offset across it).
+
+    Written so that its gradient is the unit normal on and near the surface: the polish
+    evaluates the distance and its slope where regula falsi lands, often exactly on a flat
+    cap (``mitsdf.tracer._polish``), and |v| of a vector that vanishes there has a zero
+    derivative (|y - h| at y = h) or, a hair away, the direction of v's rounding."""
     x, y = safe_norm(mi.Vector2f(q.x, q.z)), q.y
     h, r1, r2 = half_height, radius_bottom, radius_top
-    # A cap's distance is |y -+ h| over the cap, written so (not as a root of its square):
-    # its derivative stays exact where the polish evaluates it, a hair from the surface.
-    bottom = _cap(x - r1, y + h)
-    top = _cap(x - r2, y - h)
-    # The side from (r1, -h) to (r2, h), direction k = (r2 - r1, 2 h).
+    # The side from (r1, -h) to (r2, h): length L, unit direction k / L, k = (r2 - r1, 2 h),
+    # outward normal (2 h, r1 - r2) / L.
     kx, ky = r2 - r1, 2.0 * h
     px, py = x - r1, y + h
-    t = dr.clip((px * kx + py * ky) / (kx * kx + ky * ky), 0.0, 1.0)
-    side = safe_norm(mi.Vector2f(px - kx * t, py - ky * t))
-    inside = (dr.abs(y) < h) & (px * ky - py * kx < 0.0)
-    d = dr.minimum(dr.minimum(bottom, top), side)
-    return dr.select(inside, -d, d)
-
-
-def _cap(dx, dy):
-    """Distance to a cap segment in the meridian plane: dx the radial offset past its rim,
-    dy the axial offset from its plane."""
-    return dr.select(dx <= 0.0, dr.abs(dy), safe_norm(mi.Vector2f(dx, dy)))
+    length = dr.sqrt(kx * kx + ky * ky)
+    across = (px * ky - py * kx) / length
+    along = (px * kx + py * ky) / length
+    signed = dr.maximum(dr.maximum(-py, y - h), across)
+    bottom = safe_norm(mi.Vector2f(x - dr.minimum(x, r1), py))
+    top = safe_norm(mi.Vector2f(x - dr.minimum(x, r2), y - h))
+    side = safe_norm(mi.Vector2f(along - dr.clip(along, 0.0, length), across))
+    return dr.select(signed <= 0.0, signed, dr.minimum(dr.minimum(bottom, top), side))
 
 
 def _edge(a, b, c, size):

@@ -28,9 +28,7 @@ CASES = {
 
 
 @pytest.mark.parametrize("closed_form", [True, False])
-@pytest.mark.parametrize("name", [n if n != "cone" else pytest.param(n, marks=pytest.mark.xfail(
-    strict=True, reason="open: 52 of 891 rays hit the cone's flat caps 1.0001e-4 t late (the "
-    "polish keeps its outside end), p99 1.001e-4; 4 Newton steps halve it")) for n in CASES])
+@pytest.mark.parametrize("name", list(CASES))
 def test01_hits_where_the_float64_field_is_crossed(name, closed_form):
     if not closed_form and name in ("cone", "octahedron"):
         pytest.skip("always sphere-traced")
@@ -81,3 +79,25 @@ def test03_uv_is_finite_and_in_the_unit_square():
         uv = np.stack([np.array(si.uv.x), np.array(si.uv.y)], 1)[hit]
         assert hit.sum() > 100 and np.all(np.isfinite(uv)), name
         assert uv.min() >= 0 and uv.max() <= 1, name
+
+
+@pytest.mark.parametrize("name", ["cone", "cylinder"])
+def test04_the_gradient_on_a_flat_cap_is_its_normal(name):
+    """On a cap itself (y = +-half_height, where regula falsi often lands on a flat face) the
+    gradient is the cap's normal: a distance written as |y - h| has a zero derivative there,
+    the polish then finds no entering iterate and the hit lands a tolerance late (the cone's
+    caps did, p99 1.0001e-4)."""
+    shape, _ = CASES[name]
+    rec = mitsdf.sdf_shapes(mi.load_dict({"type": "scene", "s": shape}))[0].record
+    rng = np.random.default_rng(10)
+    n = 200
+    rho, phi = rng.uniform(0.0, 0.14, n), rng.uniform(0, 2 * np.pi, n)
+    side = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
+    q = np.stack([rho * np.cos(phi), side * 0.6, rho * np.sin(phi)], 1).astype(np.float32)
+    x = mi.Vector3f(*[mi.Float(q[:, i]) for i in range(3)])
+    dr.enable_grad(x)
+    f = rec.local_distance(x)
+    dr.backward_from(f)
+    g = np.stack([np.array(c) for c in dr.grad(x)], 1)
+    assert np.all(np.abs(np.array(f)) <= 1e-7)
+    assert np.allclose(g, np.stack([np.zeros(n), side, np.zeros(n)], 1), atol=1e-6)
