@@ -142,6 +142,75 @@ def cone(q, h, r1, r2):
     return np.where(inside, -d, d)
 
 
+# ---- the float64 reference: first roots and robust rays, sampled once ------------------------
+
+def first_root_and_clear(F, o, d, t0, t1, h, lipschitz=1.0, rel=1e-3, stride=16,
+                         samples=4_000_000):
+    """``ref.march_first_root(F, o, d, t0, t1, h)[0]`` and ``ref.clear_rays(F / lipschitz, o,
+    d, t_ref, t1, h, rel, t_start=t0)``, the same values, from one sampling of F on their
+    common grid t0 + h i, F evaluated only where the answer can depend on it.
+
+    g = F / lipschitz is 1-Lipschitz (the premise of ``clear_rays``' h / 2 margin). F is first
+    evaluated every ``stride`` samples; where |g| > H / 2 + M there (H = stride h the coarse
+    spacing, M = rel t_max + h / 2 the largest margin either test compares with), every fine
+    sample within H / 2 has |g| > M and the same sign: no sign change, no local minimum below
+    a margin, a "deep" sample wherever g < 0, so any value of that sign beyond M gives both
+    functions the same answers (g -+ H / 2 stands in). F is evaluated at the other samples."""
+    n = len(o)
+    k_march = int(np.ceil((t1 - t0) / h)) + 1
+    ts = np.arange(t0, t1 + h, h)
+    if len(ts) < k_march:
+        ts = t0 + h * np.arange(k_march)
+    k_clear = len(np.arange(t0, t1 + h, h))
+    K = len(ts)
+    half = stride // 2
+    coarse = np.arange(0, K, stride)
+    M = rel * ts[-1] + h / 2
+    t_hit = np.full(n, np.inf)
+    clear = np.zeros(n, bool)
+    chunk = max(1, samples // K)
+    for s in range(0, n, chunk):
+        sl = slice(s, min(n, s + chunk))
+        oo, dd = o[sl], d[sl]
+        m = len(oo)
+        pc = oo[:, None, :] + ts[coarse][None, :, None] * dd[:, None, :]
+        gc = F(pc.reshape(-1, 3)).reshape(m, len(coarse)) / lipschitz
+        # Each fine sample's coarse sample: the nearest (within H / 2).
+        near = np.minimum((np.arange(K) + half) // stride, len(coarse) - 1)
+        gn = gc[:, near]
+        skip = (np.abs(gn) > (stride / 2) * h + M) & (np.abs(np.arange(K) - coarse[near]) <= half)
+        g = np.where(gn > 0, gn - (stride / 2) * h, gn + (stride / 2) * h)
+        need = ~skip
+        need[:, coarse] = False
+        g[:, coarse] = gc
+        ri, ti = np.nonzero(need)
+        if len(ri):
+            g[ri, ti] = F(oo[ri] + ts[ti][:, None] * dd[ri]) / lipschitz
+        # march_first_root
+        f = np.where(ts[None, :k_march] <= t1, g[:, :k_march], np.inf)
+        neg = (f[:, 1:] <= 0) & (f[:, :-1] > 0)
+        has = neg.any(1)
+        j = np.argmax(neg, 1)
+        lo = ts[j]
+        hi = lo + h
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            pos = F(oo + mid[:, None] * dd) > 0
+            lo, hi = np.where(pos, mid, lo), np.where(pos, hi, mid)
+        tr = np.where(has, 0.5 * (lo + hi), np.inf)
+        t_hit[sl] = tr
+        # clear_rays
+        fc, tc = g[:, :k_clear], ts[None, :k_clear]
+        margin = rel * tc + h / 2
+        miss_clear = np.all(fc > margin, axis=1)
+        local_min = np.zeros_like(fc, bool)
+        local_min[:, 1:-1] = (fc[:, 1:-1] <= fc[:, :-2]) & (fc[:, 1:-1] <= fc[:, 2:])
+        graze = np.any(local_min & (tc < tr[:, None]) & (fc < margin), axis=1)
+        deep = np.any((tc >= tr[:, None]) & (fc < -(rel * tr[:, None] + h / 2)), axis=1)
+        clear[sl] = np.where(np.isfinite(tr), ~graze & deep, miss_clear)
+    return t_hit, clear
+
+
 # ---- the comparison -----------------------------------------------------------------------------
 
 def compare_hits(scene, F, target, spread, distance, n=1500, seed=1, h=3e-3, lipschitz=1.0,
@@ -155,8 +224,7 @@ def compare_hits(scene, F, target, spread, distance, n=1500, seed=1, h=3e-3, lip
     rng = np.random.default_rng(seed)
     o, d = rays or ref.rays_at(rng, n, np.asarray(target, float), spread, distance)
     t0, t1 = t_range or (max(distance - spread - 0.5, 0.0), distance + spread + 0.5)
-    t_ref, _ = ref.march_first_root(F, o, d, t0, t1, h)
-    robust = ref.clear_rays(lambda p: F(p) / lipschitz, o, d, t_ref, t1, h, t_start=t0)
+    t_ref, robust = first_root_and_clear(F, o, d, t0, t1, h, lipschitz)
     ray = to_mi_ray(o, d)
     ray.maxt = t1
     si = mitsdf.ray_intersect(scene, ray)

@@ -237,3 +237,19 @@ def test07_interior_derivatives_of_modifier_values_match_central_differences(key
     assert sig.sum() > 40, sig.sum()
     rel = np.abs(ad[sig] - fd[sig]) / np.abs(fd[sig])
     assert np.median(rel) <= 1e-2, np.median(rel)
+
+
+@pytest.mark.parametrize("name", ["twist", "repeat_wide_limited"])
+def test08_the_shared_reference_is_march_first_root_and_clear_rays(name):
+    """sdf64.first_root_and_clear (one sampling, F skipped where a coarse sample proves the
+    answer) gives what the two reference functions give on their own."""
+    _, F, target, spread, L, _ = _field(name)
+    rng = np.random.default_rng(11)
+    o, d = ref.rays_at(rng, 300, np.asarray(target, float), spread, 4.0)
+    t0, t1 = 4.0 - spread - 0.5, 4.0 + spread + 0.5
+    t_ref, _ = ref.march_first_root(F, o, d, t0, t1, 3e-3)
+    robust = ref.clear_rays(lambda p: F(p) / L, o, d, t_ref, t1, 3e-3, t_start=t0)
+    t, clear = sdf64.first_root_and_clear(F, o, d, t0, t1, 3e-3, L)
+    assert np.array_equal(np.isfinite(t), np.isfinite(t_ref)) and np.array_equal(clear, robust)
+    hit = np.isfinite(t)
+    assert hit.sum() > 100 and np.max(np.abs(t[hit] - t_ref[hit])) <= 1e-12

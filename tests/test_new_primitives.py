@@ -40,8 +40,7 @@ def test01_hits_where_the_float64_field_is_crossed(name, closed_form):
         return 1.3 * F(sdf64.local(p, M))
     rng = np.random.default_rng(7)
     o, d = ref.rays_at(rng, 1500, M[:3, 3], 1.1, 4.0)
-    t_ref, _ = ref.march_first_root(Fw, o, d, 2.0, 6.5, 3e-3)
-    robust = ref.clear_rays(Fw, o, d, t_ref, 6.5, 3e-3, t_start=2.0)
+    t_ref, robust = sdf64.first_root_and_clear(Fw, o, d, 2.0, 6.5, 3e-3)
     t, n = mitsdf_hits(scene, o, d, closed_form=closed_form)
     both = robust & np.isfinite(t) & np.isfinite(t_ref)
     rel = np.abs(t[both] - t_ref[both]) / t_ref[both]
