@@ -75,12 +75,14 @@ MANDELBULB_BAILOUT = 2.0   # |z| past which a point has escaped
 # 1.5]^3, its largest non-escaping one: 1.086); the bounds leave a margin.
 MANDELBULB_EXTENT = 1.2
 # The estimator 0.5 log(r) r / dr is not a bound: its largest |grad| measured by AD
-# (estimate_lipschitz) in the bounds is ~4e5, next to the set. docs/bench/user_sdf.md has the
-# holes left at L = 1 to 4 against a run with 16 times smaller steps; that reference does not
-# converge (it disagrees with a run of half its steps on ~10% of its hits), so no factor is
-# shown safe yet: 2.0 is the factor of common Mandelbulb renderers' step (0.5 of the
-# estimate), not a measured bound.
-MANDELBULB_LIPSCHITZ = 2.0
+# (estimate_lipschitz) in the bounds is ~4e5, next to the set. Holes were measured
+# (mitsdf_studies/user_sdf_bench.py, docs/bench/user_sdf.md) against a float64 escape-time
+# reference of the 8-iteration surface, on 128^2 camera rays: at effective L 1, 2, 4 the hole
+# rate is 2.8%, 4.2%, 5.9% at the tracer's default epsilon 1e-4, 0.058%, 0.18% at epsilon 1e-5,
+# 0%, 0% at 1e-6. The holes are probes stepping over solid thinner than a few epsilon t,
+# which a larger factor does not cure: L = 1 is the smallest and best factor tried, below the
+# 0.1% threshold with epsilon 1e-5.
+MANDELBULB_LIPSCHITZ = 1.0
 
 
 def mandelbulb(q, power, iterations):
@@ -120,9 +122,11 @@ MANDELBULB_DOC = f"""sdf_mandelbulb: the Mandelbulb, centred on the origin (``mi
 ================ ======= ==============================================
 
 Plus the common SDF parameters (see ``sdf_shape``). Distance: the estimator 0.5 log(r) r / dr,
-not a bound; stepped with Lipschitz factor {MANDELBULB_LIPSCHITZ} (not shown safe: the holes
-measured at power 8 are in ``docs/bench/user_sdf.md``; the tracer's ``lipschitz_scale`` takes
-smaller steps).
+not a bound; stepped with Lipschitz factor {MANDELBULB_LIPSCHITZ} (measured at power 8 against a
+float64 escape-time reference, ``docs/bench/user_sdf.md``: 2.8% of hits are holes at the
+integrators' default ``epsilon`` 1e-4, 0.06% at ``epsilon`` 1e-5, none at 1e-6; a larger
+factor, i.e. ``lipschitz_scale`` > 1, leaves more holes, not fewer). Render it with
+``epsilon`` 1e-5 or less.
 Bounds: the cube of half-side {MANDELBULB_EXTENT} (the power-8 set; lower powers are larger).
 No uv.
 

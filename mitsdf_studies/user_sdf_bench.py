@@ -4,15 +4,19 @@ Lipschitz factor against the holes it leaves.
 
     python -m mitsdf_studies.user_sdf_bench --out docs/bench        # writes user_sdf.md
 
-Holes: camera rays at the Mandelbulb, traced with the shape's factor times the tracer's
-``lipschitz_scale`` s (effective L = 2 s) against a reference run of L = 32 and 32768 steps; a
-hole is a ray the reference hits that the run misses or hits more than 1e-2 t farther (it
-stepped through the surface). The reference is checked against L = 64.
+Holes: camera rays at the Mandelbulb (power 8, 8 iterations), traced by mitsdf with the
+shape's factor times the tracer's ``lipschitz_scale`` and at several hit tolerances
+(``epsilon``), against a float64 NumPy reference of the surface at that iteration count (the
+boundary of the points that do not escape): the escape-time field sampled every 1e-3 along
+each ray, the first entry bisected. Rays where that reference and one sampled every 2e-3 agree
+are the robust rays; a hole is a robust ray the reference hits that the run misses or crosses
+more than 1e-2 t farther.
 """
 
 import argparse
 import os
 import sys
+import time
 
 import mitsuba as mi
 
@@ -76,45 +80,97 @@ def bulb_rays(res):
     return np.broadcast_to(o, d.shape).copy(), d
 
 
-def bulb_holes(res, scales, ref_scale=16.0):
-    """Holes and extra hits of runs at ``scales`` (tracer lipschitz_scale) against the
-    reference at ``ref_scale``; the reference's own against twice its scale."""
+def escaped_not(p, power=8.0, iterations=8, bailout=fractals.MANDELBULB_BAILOUT):
+    """True where the points ``p`` (..., 3) have not escaped after ``iterations`` of the
+    Mandelbulb's map (float64 NumPy, the same map and bailout as ``fractals.mandelbulb``): the
+    solid whose boundary the shape's surface is, at that iteration count."""
+    z = p.copy()
+    r = np.linalg.norm(z, axis=-1)
+    for _ in range(iterations):
+        inside = r <= bailout
+        theta = np.arctan2(np.hypot(z[..., 0], z[..., 1]), z[..., 2]) * power
+        phi = np.arctan2(z[..., 1], z[..., 0]) * power
+        st = np.sin(theta)
+        step = (r ** power)[..., None] * np.stack([st * np.cos(phi), st * np.sin(phi),
+                                                   np.cos(theta)], -1) + p
+        z = np.where(inside[..., None], step, z)
+        r = np.where(inside, np.linalg.norm(z, axis=-1), r)
+    return r <= bailout
+
+
+def first_crossing(o, d, h, extent=fractals.MANDELBULB_EXTENT, chunk=128, bisect=40):
+    """The first t at which each ray enters the escape-time solid (inf: never, in the bounds),
+    by sampling the float64 field every ``h`` along the ray from the bounds' entry, then
+    bisecting the first sampled entry to ~h 2^-40. It misses only solid thinner than h along
+    the ray; ``bulb_holes`` compares h with 2 h to find the rays where that happens."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1, t2 = (-extent - o) / d, (extent - o) / d
+    tmin = np.nanmax(np.minimum(t1, t2), 1).clip(0)
+    tmax = np.nanmin(np.maximum(t1, t2), 1)
+    t_hit = np.full(len(o), np.inf)
+    t0 = tmin.copy()
+    active = np.flatnonzero(tmax > tmin)
+    while len(active):
+        ts = t0[active, None] + h * np.arange(1, chunk + 1)[None]
+        inside = escaped_not(o[active, None] + ts[..., None] * d[active, None]) \
+            & (ts <= tmax[active, None] + h)
+        found = inside.any(1)
+        rays = active[found]
+        hi = ts[found, np.argmax(inside[found], 1)]
+        lo = hi - h
+        for _ in range(bisect):
+            mid = 0.5 * (lo + hi)
+            m = escaped_not(o[rays] + mid[:, None] * d[rays])
+            hi, lo = np.where(m, mid, hi), np.where(m, lo, mid)
+        t_hit[rays] = hi
+        t0[active] = ts[:, -1]
+        active = active[~found & (ts[:, -1] < tmax[active])]
+    return t_hit
+
+
+TOL = 1e-2   # a run's crossing this much (relative to t) beyond the reference's: a hole
+
+
+def bulb_holes(res, runs, h=1e-3):
+    """Holes of mitsdf's march of ``sdf_mandelbulb`` at each (lipschitz_scale, epsilon) of
+    ``runs`` against the float64 escape-time reference sampled every ``h``, on the rays where
+    that reference agrees with one sampled every 2 h (the robust rays)."""
     scene = mi.load_dict({"type": "scene", "b": {"type": "sdf_mandelbulb"}})
     o, d = bulb_rays(res)
-
-    def run(scale, steps=1024):
-        t, _, n = hits_and_steps(scene, o, d, lipschitz_scale=scale, max_steps=steps)
-        return t, n
-
-    t_ref, _ = run(ref_scale, 32768)
-    hit = np.isfinite(t_ref)
-
-    def holes(t):
-        with np.errstate(invalid="ignore"):
-            bad = hit & (~np.isfinite(t) | (t > t_ref * (1 + 1e-2)))
-        return int(bad.sum()), int((~hit & np.isfinite(t)).sum())
-
-    check = holes(run(2 * ref_scale, 65536)[0])
+    ref, coarse = first_crossing(o, d, h), first_crossing(o, d, 2 * h)
+    with np.errstate(invalid="ignore"):
+        robust = (~np.isfinite(ref) & ~np.isfinite(coarse)) | (np.abs(coarse - ref) <= TOL * ref)
+    hit = robust & np.isfinite(ref)
     rows = []
-    for s in scales:
-        t, n = run(s)
-        rows.append((s, *holes(t), float(np.mean(n))))
-    return int(hit.sum()), check, rows
+    for scale, eps in runs:
+        def trace():
+            return hits_and_steps(scene, o, d, lipschitz_scale=scale, epsilon=eps)
+        trace()                                             # compiles
+        t0 = time.perf_counter()
+        t, _, n = trace()
+        ms = 1e3 * (time.perf_counter() - t0)
+        with np.errstate(invalid="ignore"):
+            holes = hit & (~np.isfinite(t) | (t > ref * (1 + TOL)))
+            early = robust & np.isfinite(t) & (~np.isfinite(ref) | (t < ref * (1 - TOL)))
+        rows.append((scale, eps, int(holes.sum()), int(early.sum()), float(np.mean(n)), ms))
+    return len(o), int(robust.sum()), int(hit.sum()), rows
 
 
-def write(out, res, runs, bulb_res):
-    box = box_ratio(res, runs)
+def write(out, res, runs_, bulb_res):
+    box = box_ratio(res, runs_)
     measured = mitsdf.estimate_lipschitz(fractals.mandelbulb, {"power": 8.0, "iterations": 8},
                                          ([-1.2] * 3, [1.2] * 3))
-    scales = (0.5, 0.75, 1.0, 1.5, 2.0)
-    n_hit, check, rows = bulb_holes(bulb_res, scales)
+    effective = [(1.0, 1e-4), (2.0, 1e-4), (4.0, 1e-4), (1.0, 1e-5), (2.0, 1e-5),
+                 (1.0, 1e-6), (2.0, 1e-6), (4.0, 1e-6)]     # (L, epsilon)
+    runs = [(L / fractals.MANDELBULB_LIPSCHITZ, eps) for L, eps in effective]
+    n_rays, n_robust, n_hit, rows = bulb_holes(bulb_res, runs)
     lines = ["# register_sdf: a user's distance function against the built-in primitive", "",
              f"`python -m mitsdf_studies.user_sdf_bench --out docs/bench` (llvm_ad_rgb, "
              f"{os.cpu_count()} cores, one process).", "",
              "## The built-in box and the same box through `register_sdf`", "",
              f"`sdf_box` against `user_box` = `register_sdf(\"user_box\", primitives.box, ...)` "
              f"with the same bounds, closed form and uv; one box, `sdf_phong` with hard shadows, "
-             f"{res}x{res}, 1 spp; medians of {runs} interleaved frames after a warm-up.", "",
+             f"{res}x{res}, 1 spp; medians of {runs_} interleaved frames after a warm-up.", "",
              "| closed form | sdf_box ms | user_box ms | ratio | max abs pixel difference |",
              "| --- | --- | --- | --- | --- |"]
     for closed, a, b, same in box:
@@ -126,22 +182,41 @@ def write(out, res, runs, bulb_res):
               f"{fractals.MANDELBULB_LIPSCHITZ}; the largest |grad| that `estimate_lipschitz` "
               f"finds in its bounds is {measured:.3g} (next to the set; the estimator is not a "
               f"bound there, so `register_sdf` is told `check_lipschitz=False`).", "",
-              f"{bulb_res}x{bulb_res} camera rays (fov 40 from distance 3.2), {n_hit} hit in the "
-              f"reference (L = {2 * 16:g}, 32768 steps); the reference itself against L = "
-              f"{4 * 16:g}: {check[0]} holes ({check[0] / n_hit:.1%}), {check[1]} extra hits. The "
-              f"reference does not converge: it differs from a run with half its steps on more "
-              f"rays than the runs below differ from it, so these hole rates are bounded by "
-              f"its own error and no factor is shown safe by them.", "",
-              "| effective L | holes | hole rate | extra hits | mean steps |",
-              "| --- | --- | --- | --- | --- |"]
-    for s, bad, extra, steps in rows:
-        L = fractals.MANDELBULB_LIPSCHITZ * s
-        lines.append(f"| {L:g} | {bad} | {bad / n_hit:.3%} | {extra} | {steps:.1f} |")
-    lines += ["", "A hole: a ray the reference hits that the run misses or hits more than 1e-2 t "
-              "farther (it stepped through a part of the surface); an extra hit: a ray the "
-              "reference misses. Mean steps are the cost (per ray, at 1024 steps at most). "
-              "Times are left out: `mitsdf.ray_intersect` on NumPy-made rays compiles its "
-              "kernels anew at each call here (seen for the built-in shapes too).", ""]
+              "The surface at 8 iterations is a well-defined level set: the boundary of the "
+              "points whose orbit stays within the bailout for 8 iterations. The reference is "
+              "that escape-time field itself, in float64 NumPy (`escaped_not`), sampled every "
+              "h = 1e-3 along each ray and the first entry bisected (`first_crossing`); it "
+              "misses only solid thinner than h along the ray. It is compared with h = 2e-3: "
+              "the rays where the two agree (both miss, or cross within 1e-2 t) are the robust "
+              "rays, and holes are counted on them only.", "",
+              f"{bulb_res}x{bulb_res} camera rays (fov 40 from distance 3.2): {n_robust} of "
+              f"{n_rays} robust ({n_robust / n_rays:.1%}), {n_hit} of them hit in the reference. "
+              "(At 128x128, halving h again, to 5e-4, changes 1.5% of the rays: slivers "
+              "thinner than 1e-3 exist at every scale tried, so the reference converges on "
+              "most rays, not all; a sliver it misses makes a run's crossing *earlier* than "
+              "it, counted as early, never as a hole.)", "",
+              "| effective L | epsilon | holes | hole rate | early | mean steps | ms per trace |",
+              "| --- | --- | --- | --- | --- | --- | --- |"]
+    for scale, eps, bad, early, steps, ms in rows:
+        L = fractals.MANDELBULB_LIPSCHITZ * scale
+        lines.append(f"| {L:g} | {eps:g} | {bad} | {bad / n_hit:.3%} | {early} | {steps:.1f} "
+                     f"| {ms:.0f} |")
+    lines += ["", "effective L: the shape's factor times the tracer's `lipschitz_scale`; "
+              "epsilon: the tracer's relative hit tolerance (an integrator property; 1e-4 is "
+              "the default). A hole: a robust ray the reference hits that the run misses or "
+              "crosses more than 1e-2 t farther (it stepped over solid the reference entered); "
+              "early: a robust ray the run crosses more than 1e-2 t nearer than the reference "
+              "or where the reference misses (a sliver thinner than h, or float32 against "
+              "float64). Mean steps: distance evaluations per ray (1024 at most); ms per trace: "
+              f"one `mitsdf.ray_intersect` of the {n_rays} rays after a first (compiling) call; "
+              "it compiles its kernels anew at most calls here (about 4 s of each such time), "
+              "so the mean steps are the cost to compare.", "",
+              f"Chosen: L = {fractals.MANDELBULB_LIPSCHITZ:g}, the smallest factor tried and "
+              "the one with the fewest holes at every epsilon; holes come from the tracer's "
+              "probes stepping over solid thinner than a few hit tolerances (epsilon t), which "
+              "a larger L does not shrink (it makes them more frequent here). At the default "
+              "epsilon 1e-4 no factor tried is below the threshold of 0.1% of hits; render "
+              "the Mandelbulb with the integrator's `epsilon` 1e-5 for that.", ""]
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, "user_sdf.md")
     with open(path, "w") as f:
@@ -154,7 +229,7 @@ def main(argv=None):
     ap.add_argument("--out", required=True, help="folder to write user_sdf.md into")
     ap.add_argument("--res", type=int, default=512)
     ap.add_argument("--runs", type=int, default=15)
-    ap.add_argument("--bulb-res", type=int, default=256)
+    ap.add_argument("--bulb-res", type=int, default=128)
     args = ap.parse_args(argv)
     sys.stderr.write(f"wrote {write(args.out, args.res, args.runs, args.bulb_res)}\n")
 
