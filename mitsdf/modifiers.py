@@ -56,7 +56,10 @@ class Modifiers:
         s = v["repeat"] or [0.0, 0.0, 0.0]
         self.axes = tuple(i for i in range(3) if s[i] > 0.0)   # the repeated axes
         self.limited = v["repeat_count"] is not None
-        self.on = {n: (n in grads) or (v[n] is not None and any(
+        # A modifier whose value has gradients enabled stays in the kernel at its default
+        # (its derivative there is not 0), except onion: at thickness 0 the solid would become
+        # a shell of no thickness, which no ray crosses (its derivative there is undefined).
+        self.on = {n: (n in grads and n != "onion") or (v[n] is not None and any(
             x != 0.0 for x in (v[n] if isinstance(v[n], list) else [v[n]])))
             for n in ("elongate", "twist", "bend", "round", "onion")}
         self.window = ()          # cells per repeated axis minus one (set by ``bounds``)

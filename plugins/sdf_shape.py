@@ -348,6 +348,9 @@ class SDFShape(mi.Mesh):
         modifiers = Modifiers(values, grads=[k for k in MODIFIERS if k in self.params
                                              and dr.grad_enabled(self.params[k])])
         core = self.core(values, distortion, modifiers)
+        # Repeat, twist and bend need a box-bounded core: on one without a box they are not
+        # differentiable parameters either (a gradient enabled on one would switch it on).
+        self._unbounded_core = core.bounds[0] != "box"
         bounds = self._bounds(core, distortion, modifiers)
         L = distortion.lipschitz() * core.lipschitz * modifiers.lipschitz
         if not (math.isfinite(L) and L > 0):
@@ -413,6 +416,15 @@ class SDFShape(mi.Mesh):
         if self._carrier_view:
             return super().traverse(cb)
         fixed = {p.name for p in self.PARAMS if not p.differentiable}
+        if getattr(self, "_unbounded_core", False):
+            fixed |= {"repeat", "twist", "bend"}
+        # At their defaults, repeat (0: no copies) and onion (0: the solid itself) have no
+        # derivative: a spacing or a shell thickness growing from 0 is not a smooth change.
+        for name in ("repeat", "onion"):
+            value = self._applied.get(name) if self._applied else None
+            if value is None or not any(x != 0.0 for x in (value if isinstance(value, list)
+                                                           else [value])):
+                fixed.add(name)
         for name, value in self.params.items():
             cb.put(name, value, mi.ParamFlags.NonDifferentiable if name in fixed
                    else mi.ParamFlags.Discontinuous)

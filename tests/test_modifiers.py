@@ -180,7 +180,10 @@ def test06_modifier_values_are_traversable_and_edits_follow():
     scene = scene_of({"type": "sdf_sphere", "radius": 0.5})
     params = mi.traverse(scene)
     for k in ("repeat", "elongate", "twist", "bend", "round", "onion"):
-        assert f"s.{k}" in params and not params.flags(f"s.{k}") & mi.ParamFlags.NonDifferentiable
+        assert f"s.{k}" in params
+        # At their defaults repeat (no copies) and onion (the solid itself) have no derivative.
+        fixed = bool(params.flags(f"s.{k}") & mi.ParamFlags.NonDifferentiable)
+        assert fixed == (k in ("repeat", "onion")), k
     ray = mi.Ray3f(mi.Point3f(0, 0, -4), mi.Vector3f(0, 0, 1))
     assert abs(mitsdf.ray_intersect(scene, ray).t[0] - 3.5) < 1e-5
     params["s.round"] = 0.25
