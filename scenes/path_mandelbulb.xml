@@ -6,6 +6,8 @@
     <default name="spp" value="64"/>
     <default name="max_depth" value="6"/>
     <integrator type="sdf_path">
+        <!-- Its holes: 2.8% of rays at the default tolerance, 0.06% at 1e-5 (docs/bench/user_sdf.md). -->
+        <float name="epsilon" value="1e-5"/>
         <integer name="max_depth" value="$max_depth"/>
     </integrator>
     <sensor type="perspective">
