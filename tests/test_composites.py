@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import mitsdf
+from hit_derivatives import dt_ad_and_fd
 from mitsdf import query
 from mitsdf.dispatch import SceneCalls
 from mitsdf.shape_table import ShapeTable
@@ -173,46 +174,13 @@ def test04_nearest_child_materials_render_under_both_integrators(integrator):
     assert cols[reddish].mean() < cols[bluish].mean()
 
 
-def _derivative(scene, name, ray, h=1e-3, vector_axis=None):
-    params = mi.traverse(scene)
-    base = type(params[name])(params[name])
-
-    def moved(x):
-        if vector_axis is not None:
-            e = [0.0, 0.0, 0.0]
-            e[vector_axis] = 1.0
-            return type(base)(base + x * mi.Vector3f(e))
-        return type(base)(base + x)
-
-    def t_at(x):
-        params[name] = moved(mi.Float(x))
-        params.update()
-        return np.array(mitsdf.ray_intersect(scene, ray).t, np.float64)
-
-    tp, tm, tp2, tm2 = t_at(h), t_at(-h), t_at(h / 2), t_at(-h / 2)
-    ok = np.isfinite(tp) & np.isfinite(tm) & np.isfinite(tp2) & np.isfinite(tm2)
-    tp, tm, tp2, tm2 = (np.where(ok, x, 0.0) for x in (tp, tm, tp2, tm2))
-    fd, fd2 = (tp - tm) / (2 * h), (tp2 - tm2) / h
-    theta = mi.Float(0.0)
-    dr.enable_grad(theta)
-    params[name] = moved(theta)
-    params.update()
-    si = mitsdf.ray_intersect(scene, ray)
-    dr.forward(theta)
-    ad = np.array(dr.grad(si.t))
-    params[name] = base
-    params.update()
-    ok &= np.abs(fd - fd2) <= 2e-3 * (1 + np.abs(fd))
-    return ad, fd, ok
-
-
 @pytest.mark.parametrize("key", ["s.smoothness", "s.child0.radius", "s.child1.center"])
 def test05_derivatives_in_the_smoothness_and_a_childs_parameter(key):
     scene = scene_of(two_colour_union(smoothness=0.25))
     u, v = np.meshgrid(np.linspace(-0.4, 0.9, 28), np.linspace(-0.5, 0.5, 18))
     ray = mi.Ray3f(mi.Point3f(u.ravel(), v.ravel(), np.full(u.size, -4.0)),
                    dr.normalize(mi.Vector3f(0.05, -0.03, 1.0)))
-    ad, fd, ok = _derivative(scene, key, ray, vector_axis=0 if key.endswith("center") else None)
+    ad, fd, ok = dt_ad_and_fd(scene, key, ray, vector_axis=0 if key.endswith("center") else None)
     sig = ok & (np.abs(fd) > 1e-2)
     assert sig.sum() > 60, sig.sum()
     rel = np.abs(ad[sig] - fd[sig]) / np.abs(fd[sig])

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import mitsdf
+from hit_derivatives import dt_ad_and_fd
 from mitsdf_studies import reference as ref
 import sdf64
 
@@ -204,38 +205,12 @@ def test06_modifier_values_are_traversable_and_edits_follow():
 ])
 def test07_interior_derivatives_of_modifier_values_match_central_differences(key, shape):
     scene = scene_of(shape)
-    params = mi.traverse(scene)
-    name = "s." + key
-    base = type(params[name])(params[name])
     u, v = np.meshgrid(np.linspace(-0.7, 0.7, 24), np.linspace(-0.7, 0.7, 16))
     ray = mi.Ray3f(mi.Point3f(u.ravel(), v.ravel(), np.full(u.size, -4.0)),
                    dr.normalize(mi.Vector3f(0.1, -0.05, 1.0)))
-
-    def moved(x):
-        if isinstance(base, mi.Vector3f):
-            return mi.Vector3f(base + x * mi.Vector3f(1.0, 0.0, 0.0))
-        return type(base)(base + x)
-
-    def t_at(x):
-        params[name] = moved(mi.Float(x))
-        params.update()
-        return np.array(mitsdf.ray_intersect(scene, ray).t, np.float64)
-
-    h = 1e-3
-    tp, tm, tp2, tm2 = t_at(h), t_at(-h), t_at(h / 2), t_at(-h / 2)
-    ok = np.isfinite(tp) & np.isfinite(tm) & np.isfinite(tp2) & np.isfinite(tm2)
-    tp, tm, tp2, tm2 = (np.where(ok, x, 0.0) for x in (tp, tm, tp2, tm2))
-    fd, fd2 = (tp - tm) / (2 * h), (tp2 - tm2) / h
-    theta = mi.Float(0.0)
-    dr.enable_grad(theta)
-    params[name] = moved(theta)
-    params.update()
-    si = mitsdf.ray_intersect(scene, ray)
-    dr.forward(theta)
-    ad = np.array(dr.grad(si.t))
-    params[name] = base
-    params.update()
-    ok &= np.abs(fd - fd2) <= 2e-3 * (1 + np.abs(fd))
+    name = "s." + key
+    vector = isinstance(mi.traverse(scene)[name], mi.Vector3f)
+    ad, fd, ok = dt_ad_and_fd(scene, name, ray, vector_axis=0 if vector else None)
     sig = ok & (np.abs(fd) > 1e-2)
     assert sig.sum() > 40, sig.sum()
     rel = np.abs(ad[sig] - fd[sig]) / np.abs(fd[sig])

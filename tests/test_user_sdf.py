@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import mitsdf
+from hit_derivatives import dt_ad_and_fd
 from mitsdf import query
 from mitsdf.shape_table import ShapeTable
 from mitsdf_studies import reference as ref
@@ -97,36 +98,10 @@ def test02_interior_derivatives_of_its_parameters_match_finite_differences(key):
     name, _, part = key.partition(".")
     name = "s." + name
     assert params.flags(name) & mi.ParamFlags.NonDifferentiable.value == 0
-    base = type(params[name])(params[name])
     u, v = np.meshgrid(np.linspace(-0.9, 0.9, 24), np.linspace(-0.6, 0.6, 16))
     ray = mi.Ray3f(mi.Point3f(u.ravel(), v.ravel(), np.full(u.size, -4.0)),
                    dr.normalize(mi.Vector3f(0.1, -0.05, 1.0)))
-
-    def moved(x):
-        if part:
-            return type(base)(base + x * mi.Vector3f(1.0, 0.0, 0.0))
-        return type(base)(base + x)
-
-    def t_at(x):
-        params[name] = moved(mi.Float(x))
-        params.update()
-        return np.array(mitsdf.ray_intersect(scene, ray).t, np.float64)
-
-    h = 1e-3
-    tp, tm, tp2, tm2 = t_at(h), t_at(-h), t_at(h / 2), t_at(-h / 2)
-    ok = np.isfinite(tp) & np.isfinite(tm) & np.isfinite(tp2) & np.isfinite(tm2)
-    tp, tm, tp2, tm2 = (np.where(ok, x, 0.0) for x in (tp, tm, tp2, tm2))
-    fd, fd2 = (tp - tm) / (2 * h), (tp2 - tm2) / h
-    theta = mi.Float(0.0)
-    dr.enable_grad(theta)
-    params[name] = moved(theta)
-    params.update()
-    si = mitsdf.ray_intersect(scene, ray)
-    dr.forward(theta)
-    ad = np.array(dr.grad(si.t))
-    params[name] = base
-    params.update()
-    ok &= np.abs(fd - fd2) <= 2e-3 * (1 + np.abs(fd))   # away from silhouettes
+    ad, fd, ok = dt_ad_and_fd(scene, name, ray, vector_axis=0 if part else None)
     assert ok.sum() > 100
     assert np.abs(fd[ok]).max() > 1e-2
     assert np.allclose(ad[ok], fd[ok], rtol=1e-2, atol=2e-3)
