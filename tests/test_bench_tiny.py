@@ -30,11 +30,16 @@ def test01_bench_tiny_writes_the_report(tmp_path, monkeypatch):
     assert set(results["workloads"]) == {"sphere:sdf", "full scene", "grazing plane (distorted)"}
     for rows in results["workloads"].values():
         assert rows[0]["label"] == "default" and all(row["finite"] for row in rows)
-    assert set(results["peers"]) == {"analytic", "sdf", "sdf_traced", "grid64", "grid128",
-                                     "numpy"}
-    # A tiny run has no 64 or 256 shapes: those targets are left out, the others all there.
-    assert list(results["targets"]) == [name for name, _, _ in TARGETS
-                                        if not name.startswith(("N=64", "N=256"))]
+    assert set(results["peers"]) == {"analytic", "sdf", "sdf_traced", "analytic_soft",
+                                     "sdf_soft", "grid64", "grid128", "numpy"}
+    assert {"sphere_breakdown", "distorted", "warp"} <= set(results)
+    # A tiny run has no 64 or 256 shapes: those targets are left out, the others all there,
+    # in order; the warp's cost at 2% error exists only where a tiny setting reaches 2%.
+    names = [name for name, _, _ in TARGETS]
+    optional = {"warp gradient / plain gradient, cheapest setting within 2% error"}
+    got = list(results["targets"])
+    assert got == [n for n in names if n in got]
+    assert {n for n in names if not n.startswith(("N=64", "N=256"))} - optional <= set(got)
     assert all(set(t) == {"op", "limit", "value", "met"} for t in results["targets"].values())
     assert sorted(p.name for p in out.iterdir()) == sorted(["README.md", "results.json"]
                                                           + results["plots"])

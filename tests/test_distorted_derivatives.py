@@ -1,10 +1,10 @@
 """Derivatives on a distorted shape (issue 19): a distorted sdf_sphere (alpha 6, beta 0.1),
 diffuse, under a constant environment, sdf_path at max_depth 2 with warp, tent filter,
-32x32 (``mitsdf_studies.distorted_derivatives``). d/d distort_beta and d/d radius of a
-weighted image sum, forward mode against central finite differences (each of one seed for
-both sides, averaged over four seeds; one seed's scatter by about 1.5%), within 3%. The alpha derivative is small (the
-ripples' motions cancel) and its differences scatter by 6% per seed at 2048 spp: it is
-measured in docs/bench with more seeds, not here.
+32x32 (``mitsdf_studies.distorted_derivatives``). d/d distort_beta of a weighted image sum,
+forward mode against central finite differences (each of one seed for both sides, averaged
+over four seeds; one seed's scatter by about 1.5%), within 3%. The radius and alpha are
+measured in docs/bench by the same study with more seeds (alpha's derivative is small, the
+ripples' motions cancelling, and its differences scatter by 6% per seed at 2048 spp).
 
 Before the warp's points were moved to their cells' closest approach and the first bounce's
 BSDF sample was warped, d/d distort_beta was 11% below the differences in this setting."""
@@ -14,7 +14,7 @@ import pytest
 from mitsdf_studies import distorted_derivatives as dd
 
 
-@pytest.mark.parametrize("key", ["s.distort_beta", "s.radius"])
+@pytest.mark.parametrize("key", ["s.distort_beta"])
 def test01_distorted_sphere_derivative_matches_finite_differences(key):
     fd, fd_err = dd.finite_difference(key, seeds=(11, 12, 13, 14), spp=1024)
     warp = 0.5 * (dd.forward(key, 7, 512) + dd.forward(key, 8, 512))
