@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 
 import image_derivatives
+import mitsdf
+import mitsdf.primitives
 from image_derivatives import FD_SPP, RES, SEED, SPP, WEIGHTS
 
 T = mi.ScalarTransform4f
@@ -26,7 +28,7 @@ INTEGRATORS = {"sdf_path": {"type": "sdf_path", "max_depth": 2},
 
 
 def scene(warp, sensor="perspective", rfilter="gaussian", integrator="sdf_path",
-          distort=False):
+          distort=False, shape=None):
     sens = {"type": sensor, "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
             "film": {"type": "hdrfilm", "width": RES, "height": RES, "pixel_format": "rgb",
                      "rfilter": {"type": rfilter}},
@@ -37,9 +39,10 @@ def scene(warp, sensor="perspective", rfilter="gaussian", integrator="sdf_path",
         sens["to_world"] = sens["to_world"] @ T().scale([1.3, 1.3, 1])
     return mi.load_dict({
         "type": "scene", "integrator": dict(INTEGRATORS[integrator], warp=warp),
-        "s": dict({"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
-                   "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.3}}},
-                  **({"distort_alpha": 4.0, "distort_beta": 0.08} if distort else {})),
+        "s": shape or dict({"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
+                            "bsdf": {"type": "diffuse",
+                                     "reflectance": {"type": "rgb", "value": 0.3}}},
+                           **({"distort_alpha": 4.0, "distort_beta": 0.08} if distort else {})),
         "env": {"type": "constant", "radiance": {"type": "rgb", "value": 1.0}},
         "sensor": sens})
 
@@ -138,3 +141,44 @@ def test04_warp_on_a_lit_sphere(integrator):
     assert abs(fwd - fd) <= 0.1 * abs(fd), (fwd, fd)
     assert abs(rev - fwd) <= 1e-3 * abs(fwd), (rev, fwd)
     assert abs(plain - fd) > 0.2 * abs(fd), (plain, fd)
+
+
+# ---- composites and user SDFs: the same warp, through their composed distance ---------------
+
+def rounded_box(q, half, rounding):
+    """A user's distance: a box's exact distance less a rounding radius."""
+    return mitsdf.primitives.box(q, half) - rounding
+
+
+mitsdf.register_sdf("test_silhouette_rounded_box", rounded_box,
+                    params={"half": [0.45, 0.35, 0.3], "rounding": 0.15},
+                    bounds=lambda v: ([-(h + v["rounding"]) for h in v["half"]],
+                                      [h + v["rounding"] for h in v["half"]]))
+
+GREY = {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.3}}
+SHAPES = {
+    "smooth_union": {"type": "sdf_union", "smoothness": 0.3, "bsdf": GREY,
+                     "a": {"type": "sdf_sphere", "radius": 0.5, "center": [-0.35, 0.0, 0.0]},
+                     "b": {"type": "sdf_sphere", "radius": 0.4, "center": [0.4, 0.1, 0.0]}},
+    "user_sdf": {"type": "test_silhouette_rounded_box", "bsdf": GREY,
+                 "to_world": T().rotate([0.3, 1.0, 0.2], 30.0)},
+}
+SHAPE_CASES = [("smooth_union", "s.smoothness"), ("smooth_union", "s.child0.radius"),
+               ("user_sdf", "s.rounding")]
+
+
+@pytest.mark.parametrize("shape, key", SHAPE_CASES, ids=["-".join(c) for c in SHAPE_CASES])
+def test05_warp_on_composites_and_user_sdfs(shape, key):
+    """A smooth union's smoothness and a child's radius, and a register_sdf shape's own
+    parameter: the warp within 10% of finite differences (the rule of test01), the interior
+    terms alone far off."""
+    kw = dict(integrator="sdf_phong", shape=SHAPES[shape])
+    fd = finite_difference(scene(False, **kw), key)
+    fd2 = finite_difference(scene(False, **kw), key, h=FD_H / 2, seed=SEED + 1)
+    assert abs(fd2 - fd) <= 0.03 * abs(fd), (fd, fd2)
+    ours = forward(scene(True, **kw), key)
+    plain = forward(scene(False, **kw), key)
+    print(f"{shape} {key}: FD {fd:.2f}, warp {ours:.2f}, no warp {plain:.2f}")
+    assert abs(fd) > 20.0
+    assert abs(ours - fd) <= 0.1 * abs(fd), (ours, fd)
+    assert abs(plain) < 0.5 * abs(fd), (plain, fd)
