@@ -10,7 +10,7 @@
     </integrator>
     <sensor type="perspective">
         <float name="fov" value="40"/>
-        <transform name="to_world"><lookat origin="0.8, 2.4, -4.6" target="0, 0.95, 0" up="0, 1, 0"/></transform>
+        <transform name="to_world"><lookat origin="1.16, 3.05, -6.67" target="0, 0.95, 0" up="0, 1, 0"/></transform>
         <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
         <film type="hdrfilm">
             <integer name="width" value="$width"/>
