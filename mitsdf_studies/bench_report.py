@@ -83,6 +83,33 @@ def missed(r):
                      f"`sdf_path` x{pp['sdf_path native']['ms'] / pp['path']['ms']:.2f}; the SDF "
                      f"shapes add x{pp['sdf_path']['ms'] / pp['sdf_path native']['ms']:.2f} "
                      "over `sdf_path` on native shapes (see \"Path tracing\" below).")
+    soft = t.get("sphere time / analytic, sdf_phong's default (soft) shadows")
+    sb = r.get("sphere_breakdown")
+    if soft and not soft["met"] and sb:
+        ms = list(sb["ms"].values())
+        shadow = ms[4] - ms[1]
+        native = p["analytic_soft"]["ms"] - p["analytic"]["ms"]
+        notes.append(f"- Under `sdf_phong`'s default soft shadows the SDF sphere takes "
+                     f"x{soft['value']:.2f} the analytic one: its penumbra is a march through "
+                     f"the shadow box ({shadow:.1f} ms at {sb['res']}^2), where a native shape "
+                     f"casts a hard shadow, one ray test ({native:.1f} ms). The closed-form hit "
+                     "itself is at x{0:.2f}; a closed-form penumbra of the undistorted sphere "
+                     "is the lever left (not built).".format(t["sphere time / analytic"]["value"]))
+    wc = t.get("warp gradient / plain gradient, cheapest setting within 2% error")
+    we = t.get("warp error at the default settings")
+    if (wc and not wc["met"]) or (we and not we["met"]):
+        wt = r["warp"]
+        cost = f"x{wc['value']:.1f}" if wc else "more than x4"
+        notes.append(
+            "- The warp: each sample evaluates its field at five film positions (the sample "
+            "and four neighbours, for the divergence), at each of its points along the ray a "
+            "distance and a gradient, and two more gradients for each point's Newton step: "
+            "at 16 points, 80 distances and 240 gradients per sample against the plain "
+            f"render's few, so the warp costs {cost} the plain gradient at its cheapest "
+            "setting within 2% (target <= 4). The errors are against one finite difference "
+            f"of one seed at {wt['fd_spp']} spp, whose own scatter between seeds is about 1.5% "
+            "(\"Derivatives on a distorted shape\"): the 2% line cannot be drawn finer than "
+            "that here.")
     first = t["first frame s"]
     if not first["met"]:
         notes.append(f"- The first frame takes {first['value']:.2f} s (target {goal(first)}): "
