@@ -30,16 +30,14 @@ plus the interior derivatives of SDF hits with respect to shape parameters (the 
 derivative of each hit; each bounce ray is spawned detached, as in ``prb``). Silhouettes
 seen by primary rays are differentiated with ``warp`` true (a reparameterisation of the
 primary rays by a warp field of the SDFs, after Vicini, Speierer and Jakob 2022: see
-``mitsdf.warp``; a gradient render costs about 20 times the plain gradient render at the
-default ``warp_points``, measured in ``docs/bench`` "Warp"; the primal nothing more; within
-a few percent on smooth shapes, biased by ~15% at sharp edges
-such as a box's). With ``warp`` the shadow edges cast by SDF shapes onto the surfaces that
-primary rays meet (SDF or native) are differentiated too: the direction of that first
-bounce's emitter sample is warped by a second field (``mitsdf.warp.emitter_term``; within
-a few percent of finite differences on a sphere's and a distorted sphere's shadow; a forward
-gradient render costs about 1.5 times the primary warp's alone). Not differentiated: shadow
-edges seen by later bounces, the BSDF-sampled side of the first bounce's direct light (its
-MIS share; small for small emitters), silhouettes seen by bounce rays.
+``mitsdf.warp``; a gradient render costs about 14 times the plain gradient render at the
+default ``warp_points`` and ``warp_refine``, measured in ``docs/bench`` "Warp"; the primal
+nothing more; within a few percent on smooth shapes, biased by ~15% at sharp edges such as
+a box's). With ``warp`` the edges that SDF shapes cast on the first bounce are
+differentiated too, in both of its samples (``mitsdf.warp.first_bounce_terms``): the emitter
+sample's direction (shadow edges; within 3% of finite differences on a sphere's and a
+distorted sphere's shadow) and the BSDF sample's (what the bounce ray sees, e.g. a rippled
+surface occluding itself). Not differentiated: edges seen by later bounces.
 
 .. code-block:: xml
 
