@@ -15,10 +15,13 @@ def to_mi_ray(o, d):
                     mi.Vector3f(*[d[:, i].astype(np.float32) for i in range(3)]))
 
 
-def _arrays(si):
-    t = np.array(dr.select(si.is_valid(), si.t, dr.inf), np.float64)
+def _arrays(si, *more):
+    """t and n (and ``more`` arrays) as NumPy, evaluated in one kernel: read one at a time,
+    each would launch a kernel of its own that marches every ray again."""
+    t = dr.select(si.is_valid(), si.t, dr.inf)
+    dr.eval(t, si.n, *more)
     n = np.stack([np.array(c, np.float64) for c in (si.n.x, si.n.y, si.n.z)], 1)
-    return t, n
+    return (np.array(t, np.float64), n, *[np.array(m) for m in more])
 
 
 def mitsdf_hits(scene, o, d, settings=None, **overrides):
@@ -30,7 +33,7 @@ def mitsdf_hits(scene, o, d, settings=None, **overrides):
 def hits_and_steps(scene, o, d, settings=None, **overrides):
     """(t, n, steps): ``mitsdf_hits`` plus the sphere-tracing steps each ray spent."""
     si, steps = intersect_with_stats(scene, to_mi_ray(o, d), settings=settings, **overrides)
-    return (*_arrays(si), np.array(steps))
+    return _arrays(si, steps)
 
 
 def mitsuba_hits(scene, o, d):
