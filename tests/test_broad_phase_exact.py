@@ -4,7 +4,7 @@ have coplanar faces), random overlapping spheres and boxes, shapes inside other 
 coincident and touching shapes, rays starting inside several boxes, and the threshold count.
 
 Two references that share no code with the broad phase: the per-shape path (the broad phase
-switched off: bit-equal t, the same occlusion) and float64 closed forms, nearest over every
+per_shapeed off: bit-equal t, the same occlusion) and float64 closed forms, nearest over every
 shape (within 1e-5 of t on rays that pass every surface clearly)."""
 
 import drjit as dr
@@ -15,16 +15,6 @@ import pytest
 import mitsdf
 from mitsdf import query
 from mitsdf_studies.reference import box_t, rays_at, sdf_box64, sphere_clear, sphere_t
-
-
-@pytest.fixture
-def switch(monkeypatch):
-    """switch(True): the broad phase from one shape on; switch(False): never."""
-    def set_on(on):
-        monkeypatch.setattr(query, "BROAD_PHASE_MIN", 1 if on else 10 ** 9)
-        query._broad_phases.clear()
-    yield set_on
-    query._broad_phases.clear()
 
 
 def load(spheres=(), boxes=()):
@@ -70,11 +60,11 @@ def query_all(scene, o, d, **settings):
                 shadow=np.array(mitsdf.soft_shadow(scene, short, 8.0, 96, **settings)))
 
 
-def check(scene, o, d, switch, spheres=(), boxes=(), min_hits=500, **settings):
+def check(scene, o, d, per_shape, spheres=(), boxes=(), min_hits=500, **settings):
     """Broad phase against the per-shape path (bit-equal) and against float64 (1e-5)."""
-    switch(False)
+    per_shape(False)
     each = query_all(scene, o, d, **settings)
-    switch(True)
+    per_shape(True)
     assert query.broad_phase(mitsdf.sdf_shapes(scene)) is not None
     broad = query_all(scene, o, d, **settings)
     assert np.array_equal(each["t"], broad["t"])
@@ -99,33 +89,33 @@ def row(n, radius, spacing):
 
 @pytest.mark.parametrize("n, radius, spacing", [(8, 0.35, 0.3), (8, 0.5, 0.8), (12, 0.5, 0.5)],
                          ids=["row_r035_s03", "row_r05_s08", "row_half_overlap"])
-def test01_rows_of_equal_overlapping_spheres(rng, switch, n, radius, spacing):
+def test01_rows_of_equal_overlapping_spheres(rng, per_shape, n, radius, spacing):
     spheres = row(n, radius, spacing)
     o, d = rays_at(rng, 20000, np.zeros(3), 0.5 * n * spacing, 6.0)
-    check(load(spheres), o, d, switch, spheres)
+    check(load(spheres), o, d, per_shape, spheres)
 
 
-def test02_lattice_of_overlapping_spheres(rng, switch):
+def test02_lattice_of_overlapping_spheres(rng, per_shape):
     g = [-1.2, -0.6, 0.0, 0.6, 1.2]
     spheres = [((x, y, z), 0.4) for x in g for y in g for z in g]
     o, d = rays_at(rng, 20000, np.zeros(3), 3.0, 7.0)
-    check(load(spheres), o, d, switch, spheres)
+    check(load(spheres), o, d, per_shape, spheres)
 
 
-def test03_random_overlapping_spheres_and_boxes_and_rays_from_inside(rng, switch):
+def test03_random_overlapping_spheres_and_boxes_and_rays_from_inside(rng, per_shape):
     spheres = [(rng.uniform(-1, 1, 3), rng.uniform(0.2, 0.6)) for _ in range(20)]
     boxes = [(rng.uniform(-1, 1, 3), rng.uniform(0.15, 0.5, 3)) for _ in range(20)]
     scene = load(spheres, boxes)
     o, d = rays_at(rng, 12000, np.zeros(3), 1.5, 5.0)
-    check(scene, o, d, switch, spheres, boxes)
+    check(scene, o, d, per_shape, spheres, boxes)
     # Rays starting inside the cluster, inside several boxes at once.
     o2 = rng.uniform(-1, 1, (12000, 3))
     d2 = rng.normal(size=(12000, 3))
     d2 /= np.linalg.norm(d2, axis=1, keepdims=True)
-    check(scene, o2, d2, switch, spheres, boxes, min_hits=2000)
+    check(scene, o2, d2, per_shape, spheres, boxes, min_hits=2000)
 
 
-def test04_nested_coincident_and_touching_shapes(rng, switch):
+def test04_nested_coincident_and_touching_shapes(rng, per_shape):
     spheres = [((0, 0, 0), 1.0), ((0, 0, 0), 0.5), ((0.3, 0.2, 0), 0.2),   # nested
                ((2.5, 0, 0), 0.5), ((2.5, 0, 0), 0.5),                      # coincident
                ((-2.0, 0, 0), 0.5), ((-3.0, 0, 0), 0.5),                    # touching
@@ -133,10 +123,10 @@ def test04_nested_coincident_and_touching_shapes(rng, switch):
     boxes = [((0, -2.0, 0), (0.5, 0.5, 0.5)), ((0, -2.0, 0), (0.5, 0.5, 0.5)),   # coincident
              ((1.0, -2.0, 0), (0.5, 0.5, 0.5))]                                  # touching
     o, d = rays_at(rng, 20000, np.zeros(3), 3.0, 8.0)
-    check(load(spheres, boxes), o, d, switch, spheres, boxes)
+    check(load(spheres, boxes), o, d, per_shape, spheres, boxes)
 
 
-def test05_threshold_count_with_the_default_switch(rng):
+def test05_threshold_count_with_the_default_per_shape(rng):
     """Exactly BROAD_PHASE_MIN overlapping equal spheres: the broad phase is on by default
     and still exact."""
     query._broad_phases.clear()
@@ -153,14 +143,14 @@ def test05_threshold_count_with_the_default_switch(rng):
     assert (np.abs(t[both] - t_ref[both]) / t_ref[both]).max() <= 1e-5
 
 
-def test06_traced_overlapping_row_matches_the_per_shape_path(rng, switch):
+def test06_traced_overlapping_row_matches_the_per_shape_path(rng, per_shape):
     """Marched (closed_form off): the same marches, so the same t to the bit."""
     spheres = row(8, 0.35, 0.3)
     scene = load(spheres)
     o, d = rays_at(rng, 6000, np.zeros(3), 1.2, 6.0)
-    switch(False)
+    per_shape(False)
     each = query_all(scene, o, d, closed_form=False)
-    switch(True)
+    per_shape(True)
     broad = query_all(scene, o, d, closed_form=False)
     for k in ("t", "blocked", "shadow"):
         assert np.array_equal(each[k], broad[k]), k

@@ -8,14 +8,13 @@ import signal
 import numpy as np
 import pytest
 
-import mitsuba as mi
 
 import mitsdf
 from mitsdf import cli
 
 ray = pytest.importorskip("ray")
 
-from test_animation import SCENE  # noqa: E402  (the 16x16 distorted ball)
+from test_animation import exr, scene  # noqa: E402,F401  (the 16x16 distorted ball; a fixture)
 
 TIMES = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
 DEFINES = {"beta": "0.05 + 0.3*t", "x": "0.25*frame - 0.6"}   # an edit and a reload
@@ -29,17 +28,6 @@ def cluster():
              _node_ip_address="127.0.0.1")
     yield ray
     ray.shutdown()
-
-
-@pytest.fixture
-def scene(tmp_path):
-    path = tmp_path / "ball.xml"
-    path.write_text(SCENE)
-    return str(path)
-
-
-def exr(path):
-    return np.array(mi.Bitmap(str(path)), dtype=np.float32)
 
 
 def frames_equal(a, b, count):

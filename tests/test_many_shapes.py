@@ -58,16 +58,6 @@ def everything(scene, ray):
     return out
 
 
-@pytest.fixture
-def per_shape(monkeypatch):
-    """Trace every shape (the broad phase switched off)."""
-    def switch(on):
-        monkeypatch.setattr(query, "BROAD_PHASE_MIN", 1 if on else 10 ** 9)
-        query._broad_phases.clear()
-    yield switch
-    query._broad_phases.clear()
-
-
 def test01_broad_phase_finds_what_every_shape_finds(rng, per_shape):
     scene = mixed_scene(rng, 40)
     o, d = rays_at(rng, 6000, np.zeros(3), 4.0, 10.0)
