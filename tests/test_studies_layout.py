@@ -24,26 +24,41 @@ def imports(path):
     return out
 
 
-def test01_no_import_cycle():
-    graph = {f[:-3]: imports(os.path.join(HERE, f)) for f in os.listdir(HERE) if f.endswith(".py")}
-    assert {"timing", "workloads"} <= set(graph)
+def cycle(graph):
+    """An import cycle of ``graph`` (module -> imported modules) as a list, or None."""
     state = {}
 
     def visit(m, path):
         if state.get(m) == "done":
-            return
-        assert state.get(m) != "open", f"import cycle: {' -> '.join(path + [m])}"
+            return None
+        if state.get(m) == "open":
+            return path[path.index(m):] + [m]
         state[m] = "open"
         for n in sorted(graph.get(m, ())):
-            visit(n, path + [m])
+            found = visit(n, path + [m])
+            if found:
+                return found
         state[m] = "done"
+        return None
 
     for m in sorted(graph):
-        visit(m, [])
+        found = visit(m, [])
+        if found:
+            return found
+    return None
+
+
+def test01_no_import_cycle():
+    graph = {f[:-3]: imports(os.path.join(HERE, f)) for f in os.listdir(HERE) if f.endswith(".py")}
+    assert {"timing", "workloads"} <= set(graph)
+    assert cycle(graph) is None, " -> ".join(cycle(graph))
 
 
 def test02_the_checker_sees_a_cycle(tmp_path):
-    """The check above can fail: a file importing a study that imports it back is a cycle."""
+    """The check above can fail: a lazy import of a study that imports the first back is
+    read, and the cycle is found."""
     a = tmp_path / "a.py"
     a.write_text("def f():\n    from mitsdf_studies import b\n")
     assert imports(str(a)) == {"b"}
+    assert cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert cycle({"a": {"b"}, "b": set()}) is None
