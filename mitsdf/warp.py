@@ -309,7 +309,7 @@ def _direction_warp(integ, pairs, si, si_att, d, dist, infinite, moving_d=None):
     return V.x * e1 + V.y * e2, 1.0 + div
 
 
-def first_bounce_terms(integ, scene, sampler, ray, ray_att, L):
+def first_bounce_terms(integ, scene, sampler, ray_att, L):
     """The edges that SDF shapes cast on the first bounce's two samples, as terms added to
     the splatted radiance (primal 0), or None where no SDF parameter has gradients enabled:
 
@@ -323,7 +323,7 @@ def first_bounce_terms(integ, scene, sampler, ray, ray_att, L):
     V is primal 0, everything but V and div V detached, the visibility that of d: ``sample``'s
     replay differentiates the rest. The samples are those ``integ.sample`` draws at depth 0
     (the sampler's next 2-D sample for the emitter, then a 1-D and a 2-D one for the BSDF), at
-    the surface that the primary rays ``ray`` meet (``ray_att``: attached), whose sampled
+    the surface that the attached primary rays ``ray_att`` meet, whose sampled
     radiance ``L`` is. Call with gradients suspended.
 
     Why the BSDF sample: on a distorted sphere (alpha 6, beta 0.1) lit by a constant
@@ -406,7 +406,7 @@ def _primal_pass(integ, scene, sensor, seed, spp):
         # edges of that sample, a term added to the splatted radiance (primal 0).
         N = None
         if getattr(integ, "EMITTER_WARP", False) and integ.max_depth > 1:
-            N = first_bounce_terms(integ, scene, sampler, ray, ray_att, L)
+            N = first_bounce_terms(integ, scene, sampler, ray_att, L)
     return (sensor, sampler, spp, ray, weight, pos, L, valid, aovs, state_out, u, det, ray_att,
             mi.Spectrum(0.0) if N is None else N)
 
