@@ -244,9 +244,13 @@ TRACER_TABLE_ROWS = """``quality``               string  tracer preset: "draft",
 ``fd_step``               float   finite-difference step for ``normals`` "fd", > 0 (1e-4)
 ``relaxation_fallback``   boolean undo a relaxed step that may have skipped a surface (true)
 ``closed_form``           boolean intersect the undistorted sphere, box, ellipsoid and plane
-                                  in closed form; false sphere-traces them too (true)
+                                  in closed form, and take the undistorted sphere's soft
+                                  shadow in closed form; false sphere-traces and marches
+                                  them too (true)
 ``warp_points``           integer with ``warp``: quadrature points of the warp field per ray
-                                  and shape, >= 1 (48)
+                                  and shape, >= 1 (16)
+``warp_refine``           integer with ``warp``: Newton steps moving each point to its
+                                  cell's closest approach to the surface, >= 0 (1)
 ``warp_epsilon``          float   with ``warp``: the primary rays' field's regulariser
                                   (world units), > 0: smaller is less biased, noisier (1e-2)
 ``warp_shadow_epsilon``   float   with ``warp``: the same for the shadow edges' field (3e-3)

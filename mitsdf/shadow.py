@@ -8,7 +8,9 @@ march happens to land. The improved estimate (S. Aaltonen, GDC 2018, popularised
 "soft shadows in raymarched SDFs") intersects the unbounding spheres of two consecutive steps
 to estimate the closest approach *between* them, which makes the penumbra continuous in the
 ray. A safe radius below the hit tolerance is an occluder: factor 0. The result is
-smoothstep-shaped, in [0, 1], and tends to the hard shadow as k grows.
+smoothstep-shaped, in [0, 1], and tends to the hard shadow as k grows. Where the minimum has
+a closed form (the undistorted sphere, ``mitsdf.penumbras``), ``shape_trace`` takes it instead
+of marching.
 """
 
 import drjit as dr
@@ -46,5 +48,10 @@ def soft_shadow(distance, o, d, tmin, tmax, step_scale, k, max_steps, settings, 
     t, res, h_prev, steps, active = dr.while_loop(
         state=(t, res, h_prev, steps, active), cond=cond, body=body,
         labels=("t", "res", "h_prev", "steps", "active"), label="mitsdf.soft_shadow")
+    return factor(res), steps
+
+
+def factor(res):
+    """The penumbra factor of the estimate min k h / t: clipped to [0, 1], smoothstep."""
     res = dr.clip(res, 0.0, 1.0)
-    return res * res * (3.0 - 2.0 * res), steps
+    return res * res * (3.0 - 2.0 * res)

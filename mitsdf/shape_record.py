@@ -50,6 +50,9 @@ class ShapeRecord:
     spec: tuple = ()                # (name, Dr.Jit type, value) of params and values
     children: tuple = ()            # a composite's children's records (``mitsdf.composite``)
     material: Optional[Callable] = None  # material(q, params) -> leaf index (a composite's)
+    # penumbra(o, d, t0, t1, params) -> min of the distance / t over [t0, t1], a closed form
+    # (undistorted only, ``mitsdf.penumbras``)
+    penumbra: Optional[Callable] = None
 
     def local_distance(self, q):
         """Distance bound at the centred local point q (divide by L for a safe step)."""
@@ -57,7 +60,8 @@ class ShapeRecord:
 
 
 def make_record(kind, distance, exact, param_spec, bounds, center, matrix, distortion,
-                uv=None, sources=None, lipschitz=1.0, key=(), children=(), material=None):
+                uv=None, sources=None, lipschitz=1.0, key=(), children=(), material=None,
+                penumbra=None):
     """The record of a shape, and its world bounding-box corners (the carrier's vertices).
 
     ``distance``: the field f(q, params) (``mitsdf.modifiers.compose``); ``param_spec``:
@@ -84,7 +88,7 @@ def make_record(kind, distance, exact, param_spec, bounds, center, matrix, disto
     bound, shadow = bounds_of(values)
     record = ShapeRecord(kind, distance, exact, params, distortion, values, bound, shadow, uv,
                          _host(spec), None if sources is None else dict(sources),
-                         key + (bound[0],), tuple(spec), tuple(children), material)
+                         key + (bound[0],), tuple(spec), tuple(children), material, penumbra)
     world = [[sum(matrix[i][j] * p[j] for j in range(3)) + matrix[i][3] for i in range(3)]
              for p in corners]
     return record, world

@@ -14,7 +14,7 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf import bounds
-from mitsdf.shadow import soft_shadow as march_soft_shadow
+from mitsdf.shadow import factor as penumbra_factor, soft_shadow as march_soft_shadow
 from mitsdf.shape_record import widened
 from mitsdf.tracer import TraceResult, hit_tolerance, sphere_trace
 
@@ -88,8 +88,26 @@ def soft_shadow(record, ray, tmax, k, max_steps, settings, active=True):
     ray = detached(ray)
     o, d = local_ray(record, ray)
     t0, t1 = clip(record.shadow_bound, o, d)
-    return march_soft_shadow(record.local_distance, o, d, t0, dr.minimum(t1, tmax),
-                             _step_scale(record, d, settings), k, max_steps, settings, active)
+    t1 = dr.minimum(t1, tmax)
+    scale = _step_scale(record, d, settings)
+    if record.penumbra is not None and settings.closed_form:
+        return _closed_form_penumbra(record, o, d, t0, t1, scale, k, settings, active)
+    return march_soft_shadow(record.local_distance, o, d, t0, t1, scale, k, max_steps,
+                             settings, active)
+
+
+def _closed_form_penumbra(record, o, d, t0, t1, scale, k, settings, active):
+    """The march's factor from the exact minimum of h / t over the same interval
+    (``mitsdf.penumbras``), with the march's rule at its start: an origin within the hit
+    tolerance of the surface (or inside) is blocked."""
+    origin_scale = dr.norm(o) / dr.norm(d)
+    blocked = record.local_distance(o) * scale < hit_tolerance(mi.Float(0.0), origin_scale,
+                                                               settings)
+    active = mi.Bool(active) & (t0 <= t1) & (t1 > 0.0)
+    # t0 = 0 would divide by zero: h / t is +inf there for an origin outside.
+    t0 = dr.maximum(t0, dr.maximum(t1, 1.0) * 1e-30)
+    res = penumbra_factor(k * scale * record.penumbra(o, d, t0, t1, record.params))
+    return dr.select(active, dr.select(blocked, 0.0, res), 1.0), mi.UInt32(0)
 
 
 AXES = ((1, 0, 0), (0, 1, 0), (0, 0, 1))

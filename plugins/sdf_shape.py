@@ -136,6 +136,9 @@ class SDFShape(mi.Mesh):
     # Optional exact(o, d, **params) -> (t_in, t_out) of the undistorted primitive (see
     # mitsdf.intersections; NaN where the line misses), used where closed_form is on.
     EXACT = None
+    # Optional penumbra(o, d, t0, t1, **params) -> min over [t0, t1] of the distance / t along
+    # the line (mitsdf.penumbras): the undistorted primitive's soft shadow in closed form.
+    PENUMBRA = None
     # Optional uv(q, **params) -> (uv, dp_du, dp_dv): the undistorted primitive's surface
     # parameterisation at q, derivatives in the primitive's frame (mitsdf.parameterisations).
     # Without one, hits get uv = 0.
@@ -173,31 +176,30 @@ class SDFShape(mi.Mesh):
 
     @classmethod
     def kernels(cls, integers):
-        """(distance, exact, uv) in the form f(q, P) (P: the record's params, of which each
-        reads its primitive's parameters only), with the integer parameters ``integers`` (a
-        tuple of (name, value)) bound. Made once per class and integers."""
+        """(distance, exact, uv, penumbra) in the form f(..., P) (P: the record's params, of
+        which each reads its primitive's parameters only), with the integer parameters
+        ``integers`` (a tuple of (name, value)) bound. Made once per class and integers."""
         cache = cls.__dict__.get("_kernels")
         if cache is None:
             cache = {}
             setattr(cls, "_kernels", cache)
         if integers not in cache:
             names = tuple(p.name for p in cls.PARAMS if p.kind != "integer")
-            cache[integers] = (_bind(cls.FUNCTION, 1, integers, names),
-                               _bind(cls.EXACT, 2, integers, names),
-                               _bind(cls.UV, 1, integers, names))
+            cache[integers] = tuple(_bind(fn, integers, names)
+                                    for fn in (cls.FUNCTION, cls.EXACT, cls.UV, cls.PENUMBRA))
         return cache[integers]
 
     def core(self, values, distortion, modifiers):
         """What the shape's frame holds before its modifiers and distortion: (key,
         distance(q, P), kernel spec, box (lo, hi) or a ("slab"/"all", ...) bound, Lipschitz
-        factor, exact, uv(q, P), children, material). A composite has its own
+        factor, exact, uv(q, P), children, material, penumbra). A composite has its own
         (``mitsdf.composite``)."""
-        distance, exact, uv = type(self).kernels(self.integers)
+        distance, exact, uv, penumbra = type(self).kernels(self.integers)
         spec = [(p.name, p.type, values[p.name]) for p in self.PARAMS if p.kind != "integer"]
         return Core(key=(type(self), self.integers), distance=distance, spec=spec,
                     bounds=self.local_bounds(values),
                     lipschitz=self.lipschitz_bound(distortion, values) / distortion.lipschitz(),
-                    exact=exact, uv=uv)
+                    exact=exact, uv=uv, penumbra=penumbra)
 
     # ---- construction ---------------------------------------------------------------------
     def __init__(self, props):
@@ -376,7 +378,8 @@ class SDFShape(mi.Mesh):
             core.exact if plain else None,
             core.spec + distortion.kernel_spec() + modifiers.kernel_spec(), bounds,
             values["center"], matrix, distortion, uv, sources=self._sources(), lipschitz=L,
-            key=key, children=core.children, material=material)
+            key=key, children=core.children, material=material,
+            penumbra=core.penumbra if plain else None)
         self._set_carrier([v for p in corners for v in p])
         self._applied = values
 
@@ -477,31 +480,29 @@ class SDFShape(mi.Mesh):
         return f"{type(self).__name__}[{vals}, center={values['center']}{extra}]"
 
 
-def _bind(fn, points, integers, names):
-    """``fn(*points, **integers, **params)`` as the record's ``f(*points, P)``, reading the
+def _bind(fn, integers, names):
+    """``fn(*args, **integers, **params)`` as the record's ``f(*args, P)``, reading the
     parameters ``names`` of P."""
     if fn is None:
         return None
     fixed = dict(integers)
-    if points == 1:
-        return lambda q, P: fn(q, **fixed, **{n: P[n] for n in names})
-    return lambda o, d, P: fn(o, d, **fixed, **{n: P[n] for n in names})
+    return lambda *args: fn(*args[:-1], **fixed, **{n: args[-1][n] for n in names})
 
 
 class Core:
     """What a shape holds in its own frame (``SDFShape.core``)."""
 
     def __init__(self, key, distance, spec, bounds, lipschitz=1.0, exact=None, uv=None,
-                 children=(), material=None):
+                 children=(), material=None, penumbra=None):
         self.key, self.distance, self.spec, self.bounds = key, distance, spec, bounds
         self.lipschitz, self.exact, self.uv = lipschitz, exact, uv
-        self.children, self.material = children, material
+        self.children, self.material, self.penumbra = children, material, penumbra
 
 
 def by_name(fn):
-    """A function of the record's form f(o, d, params) (``mitsdf.intersections``) as one of
-    keyword parameters, f(o, d, **params)."""
-    return lambda o, d, **params: fn(o, d, params)
+    """A function of the record's form f(..., params) (``mitsdf.intersections``,
+    ``mitsdf.penumbras``) as one of keyword parameters, f(..., **params)."""
+    return lambda *args, **params: fn(*args, params)
 
 
 def class_name(plugin):
@@ -511,13 +512,15 @@ def class_name(plugin):
     return head + "".join(p.title() for p in parts[1:])
 
 
-def sdf_class(name, distance, params, bounds, lipschitz=1.0, uv=None, exact=None, doc=None):
+def sdf_class(name, distance, params, bounds, lipschitz=1.0, uv=None, exact=None, doc=None,
+              penumbra=None):
     """The plugin class (an ``SDFShape`` subclass) of the distance function ``distance(q,
     **params)``, for the plugin ``name``: how every mitsdf primitive is made, the built-in
     ones and ``mitsdf.register_sdf``'s. ``params``: a sequence of ``Param``; ``bounds``: a
     (lo, hi) pair, a callable of the parameter values (Python numbers) returning one, or None
-    (unbounded); ``lipschitz``: a float or a callable of the values; ``uv``, ``exact``: as
-    ``SDFShape.UV`` and ``SDFShape.EXACT``; ``doc``: the plugin's reference. Registering it
+    (unbounded); ``lipschitz``: a float or a callable of the values; ``uv``, ``exact``,
+    ``penumbra``: as ``SDFShape.UV``, ``SDFShape.EXACT`` and ``SDFShape.PENUMBRA``; ``doc``:
+    the plugin's reference. Registering it
     with Mitsuba is the caller's."""
     if bounds is not None and not callable(bounds):
         pair = bounds
@@ -527,6 +530,7 @@ def sdf_class(name, distance, params, bounds, lipschitz=1.0, uv=None, exact=None
              "LIPSCHITZ": staticmethod(lipschitz) if callable(lipschitz) else float(lipschitz),
              "UV": None if uv is None else staticmethod(uv),
              "EXACT": None if exact is None else staticmethod(exact),
+             "PENUMBRA": None if penumbra is None else staticmethod(penumbra),
              "__doc__": doc if doc is not None else distance.__doc__,
              "__module__": getattr(distance, "__module__", __name__)}
     return type(class_name(name), (SDFShape,), attrs)

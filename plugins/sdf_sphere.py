@@ -6,8 +6,9 @@
 
 Plus the parameters every SDF shape takes (``center``, ``to_world``, ``bsdf``, the
 distortion and the remap; see ``sdf_shape``). Distance: exact. Undistorted (no
-distortion, no remap), it is intersected in closed form (``mitsdf.intersections``) unless
-the tracer setting ``closed_form`` is false.
+distortion, no remap), it is intersected in closed form (``mitsdf.intersections``), and its
+soft shadow is the exact minimum of the penumbra term the march samples
+(``mitsdf.penumbras``), unless the tracer setting ``closed_form`` is false.
 
 uv: Mitsuba's ``sphere`` parameterisation, so that a texture maps onto ``sdf_sphere`` as onto a
 ``sphere`` of the same ``to_world``, ``center`` and ``radius``. With q = (inverse of
@@ -29,14 +30,15 @@ undistorted sphere's angles at the hit point).
 
 import mitsuba as mi
 
-from mitsdf import intersections, parameterisations, primitives
+from mitsdf import intersections, parameterisations, penumbras, primitives
 from mitsdf.plugins.sdf_shape import Param, by_name, sdf_class
 
 SDFSphere = sdf_class(
     "sdf_sphere", primitives.sphere,
     params=(Param("radius", "float", 1.0, positive=True),),
     bounds=lambda v: ([-v["radius"]] * 3, [v["radius"]] * 3),
-    exact=by_name(intersections.sphere),  # undistorted: closed form
+    exact=by_name(intersections.sphere),  # undistorted: closed forms
+    penumbra=by_name(penumbras.sphere),
     uv=parameterisations.sphere, doc=__doc__)
 
 mi.register_shape("sdf_sphere", SDFSphere)
