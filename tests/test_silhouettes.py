@@ -182,3 +182,19 @@ def test05_warp_on_composites_and_user_sdfs(shape, key):
     assert abs(fd) > 20.0
     assert abs(ours - fd) <= 0.1 * abs(fd), (ours, fd)
     assert abs(plain) < 0.5 * abs(fd), (plain, fd)
+
+
+def test06_warp_matches_mitsubas_projective_sampling_on_the_analytic_sphere():
+    """The undistorted sphere's radius derivative against a reference that shares no code with
+    mitsdf: Mitsuba's ``prb_projective`` on its analytic ``sphere`` (``mitsdf_studies.silhouettes``,
+    tent filter, 32x32). Measured at 64 spp over seeds 7 and 8: warp -1409.6 +- 8.4,
+    prb_projective -1417.4 +- 2.0 (-0.55%); at 512 and 1024 spp over four seeds: -0.33% +-
+    0.08% (docs/bench/silhouettes.md). The bound is 2%: over 3 standard errors of the
+    difference at 64 spp, and twice the issue's 1% for the undistorted silhouettes."""
+    from mitsdf_studies import silhouettes as sil
+    warp = np.mean([sil.forward(sil.sdf_scene, sil.move_sdf, "radius", seed, 64)
+                    for seed in (7, 8)])
+    ref = np.mean([sil.forward(sil.native_scene, sil.move_native, "radius", seed, 64)
+                   for seed in (7, 8)])
+    assert abs(ref) > 1000.0
+    assert abs(warp - ref) <= 0.02 * abs(ref), (warp, ref)
