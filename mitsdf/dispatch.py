@@ -18,7 +18,12 @@ shapes instead, indexed per lane by the registry id of the lane's shape:
   ``mi.DirectionSample3f(scene, si, ref)``, the emitter gathered from a table.
 - ``surface_interaction(pi, ray, ...)``: ``pi.compute_surface_interaction`` for hits of the
   scene's native shapes, dispatched as ``bsdf`` (a 1-sphere frame on a native floor took 1.2
-  ms alone and 33.5 ms beside the 256-sphere scene, 8x8; now 1.9).
+  ms alone and 33.5 ms beside the 256-sphere scene, 8x8; now 1.9) where other shapes are
+  alive. Where at most ``OTHERS_MAX`` shapes outside the scene are (``kernel_data.registry_bound``),
+  Mitsuba's own call: the switch over the shapes' bound methods traces each shape's code on
+  its own (650 more operations in ``sdf_path``'s kernel on the Cornell box, whose six
+  rectangles Mitsuba's call compiles once), and made ``sdf_path`` x1.24 ``path`` there
+  against x0.93 with Mitsuba's call (one thread, 128^2, 16 spp).
 
 Scenes with instances (or no shapes) get Mitsuba's own calls: a shapegroup's shapes, which its
 hits name, are out of Python's reach in Mitsuba 3.9.1. The tables are data, not literals (the
@@ -37,6 +42,8 @@ from mitsdf.shape_record import is_sdf_shape
 # Up to INLINE_MAX BSDFs inlined, up to SWITCH_MAX a dr.switch, more Mitsuba's calls.
 INLINE_MAX = 3
 SWITCH_MAX = 16
+# Native interactions: Mitsuba's call where at most this many shapes outside the scene live.
+OTHERS_MAX = 32
 
 # The BSDF methods mitsdf's integrators call, with the number of arguments before ``active``.
 _ARGUMENTS = {"eval": 3, "pdf": 3, "eval_pdf": 3, "sample": 4, "eval_diffuse_reflectance": 1,
@@ -77,6 +84,8 @@ class SceneCalls:
         self._slots = slots if 1 < len(self._bsdfs) <= SWITCH_MAX else None
         self._emitter_slots, self._emitters = emitter_slots, emitters
         self._native_slots = native_slots
+        bound = kernel_data.registry_bound("Shape")
+        self._alone = bound is not None and bound - 1 - len(shapes) <= OTHERS_MAX
 
     def bsdf(self, si):
         """``si.bsdf()``."""
@@ -102,7 +111,8 @@ class SceneCalls:
         """``pi.compute_surface_interaction(ray, ray_flags, active)`` for hits of the scene's
         native shapes: each shape's own ``compute_surface_interaction`` on its lanes, then
         what Mitsuba's ``finalize_surface_interaction`` does."""
-        if self._mitsuba_calls or not self._natives or len(self._natives) > SWITCH_MAX:
+        if (self._mitsuba_calls or self._alone or not self._natives
+                or len(self._natives) > SWITCH_MAX):
             return pi.compute_surface_interaction(ray, ray_flags, active)
         active = mi.Bool(active) & pi.is_valid()
         slot = _lookup(self._native_slots, pi.shape, active)

@@ -8,7 +8,7 @@ import pytest
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import dispatch
+from mitsdf import dispatch, kernel_data
 
 T = mi.ScalarTransform4f
 
@@ -209,7 +209,10 @@ def _lanes(value, n):
                                    mi.RayFlags.All | mi.RayFlags.FollowShape],
                          ids=["all", "minimal", "follow"])
 @pytest.mark.parametrize("count", [1, dispatch.INLINE_MAX + 2])
-def test04_surface_interaction_matches_mitsuba(count, flags):
+def test04_surface_interaction_matches_mitsuba(count, flags, monkeypatch):
+    # The scene's own dispatch, also where few other shapes are alive (then Mitsuba's call
+    # would serve, test05).
+    monkeypatch.setattr(dispatch, "OTHERS_MAX", -1)
     scene = _natives(count)
     rng = np.random.default_rng(7)
     n = 4000
@@ -233,3 +236,22 @@ def test04_surface_interaction_matches_mitsuba(count, flags):
     as_ids = lambda p: np.array(dr.reinterpret_array(mi.UInt32, p))   # noqa: E731
     np.testing.assert_array_equal(as_ids(ours.shape), as_ids(theirs.shape))
     np.testing.assert_array_equal(as_ids(ours.instance), as_ids(theirs.instance))
+
+
+def test05_native_interactions_are_mitsubas_call_unless_many_other_shapes_live():
+    """Mitsuba's call where at most OTHERS_MAX shapes outside the scene are alive (it compiles
+    shapes of one kind once: faster), the scene's own dispatch beside a larger scene."""
+    import gc
+    gc.collect()
+    scene = _natives(dispatch.INLINE_MAX + 2)
+    ids = kernel_data.registry_ids(mi.ShapePtr, scene.shapes())
+    bound = kernel_data.registry_bound("Shape")
+    assert bound is not None and bound > max(ids)
+    others = bound - 1 - len(ids)
+    assert dispatch.SceneCalls(scene)._alone == (others <= dispatch.OTHERS_MAX)
+    crowd = mi.load_dict({"type": "scene", **{f"s{i}": {"type": "sphere", "center": [i, 5, 0],
+                                                         "radius": 0.1}
+                                              for i in range(dispatch.OTHERS_MAX + 1)}})
+    assert kernel_data.registry_bound("Shape") > bound + dispatch.OTHERS_MAX
+    assert not dispatch.SceneCalls(scene)._alone
+    del crowd
