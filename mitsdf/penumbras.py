@@ -16,33 +16,38 @@ are the stationary points. Their discriminant is r^2 (c - r^2)(a c - b^2) >= 0 f
 b t + c >= 0 (none of 2e6 random rays had two), and since (s - r) / t falls from +inf at 0, it
 is the minimum: the term falls to t* and rises after, towards sqrt(a); without t* it only
 falls. So its minimum over [t0, t1] is at t* clamped to [t0, t1] (t1 -> inf without t*: the
-limit sqrt(a)), one evaluation. Float64, as the intersection: from afar the terms cancel in
-float32.
+limit sqrt(a)), one evaluation.
+
+Float32, in forms that do not cancel: e = c - r^2 as (|o| - r)(|o| + r), a c - b^2 as
+|o x d|^2, r^2 a - b^2 as |o x d|^2 - a e, the roots as in ``mitsdf.intersections``, and
+(s - r) / t as (|q|^2 - r^2) / ((|q| + r) t) with q the point itself. The factor needs the
+minimum to about 1e-4 of the shadow's scale, not the hit's 1e-7 (float64 there).
 """
 
 import drjit as dr
 import mitsuba as mi
 
 
-def _ratio(a, b, c, r, t):
-    """(|o + t d| - r) / t at a finite t > 0 (float64), without the cancellation of s - r."""
-    e = dr.fma(t, dr.fma(a, t, 2.0 * b), c - r * r)     # s^2 - r^2
-    return e / ((dr.sqrt(dr.maximum(e + r * r, 0.0)) + r) * t)
+def _ratio(o, d, r, t):
+    """(|o + t d| - r) / t at a finite t > 0."""
+    q = dr.fma(d, t, o)
+    s2 = dr.squared_norm(q)
+    return (s2 - r * r) / ((dr.sqrt(s2) + r) * t)
 
 
 def sphere(o, d, t0, t1, params):
-    o, d = mi.Vector3d(o), mi.Vector3d(d)
-    t0, t1 = mi.Float64(t0), mi.Float64(t1)
-    r = mi.Float64(params["radius"])
+    r = params["radius"]
     a, b, c = dr.squared_norm(d), dr.dot(o, d), dr.squared_norm(o)
-    e = c - r * r
-    A = dr.fma(r * r, a, -b * b)
+    norm_o = dr.sqrt(c)
+    e = (norm_o - r) * (norm_o + r)
+    m = dr.squared_norm(dr.cross(o, d))
+    A = dr.fma(-a, e, m)
     half_b = -b * e
-    s = r * dr.safe_sqrt(e * dr.maximum(dr.fma(a, c, -b * b), 0.0))
-    # The root away from the cancellation, the other from the product of the roots (c e / A).
+    s = r * dr.safe_sqrt(e * m)
+    # The root away from the cancellation, the other from the product of the roots (-c e / A).
     q = -(half_b + dr.copysign(s, half_b))
-    t_star = mi.Float64(dr.inf)
+    t_star = mi.Float(dr.inf)
     for t in (q / A, -c * e / q):
         t_star = dr.select((t > 0.0) & (dr.fma(b, t, c) >= 0.0) & dr.isfinite(t), t, t_star)
     t = dr.clip(t_star, t0, t1)
-    return mi.Float(dr.select(dr.isfinite(t), _ratio(a, b, c, r, t), dr.sqrt(a)))
+    return dr.select(dr.isfinite(t), _ratio(o, d, r, t), dr.sqrt(a))

@@ -46,8 +46,8 @@ def reference_factor(o, d, maxt, c, r, k=K, grid=4000, iters=80):
     return m * m * (3.0 - 2.0 * m)
 
 
-def shadow_rays(rng, r):
-    o, d = rays_at(rng, N, CENTER, 1.6 * r, min(2.4, 0.5 * K * np.sqrt(3.0) * r))
+def shadow_rays(rng, r, k=K):
+    o, d = rays_at(rng, N, CENTER, 1.6 * r, min(20.0, 0.5 * k * np.sqrt(3.0) * r))
     o = o.astype(np.float32).astype(np.float64)   # what the float32 ray holds
     d = (d / np.linalg.norm(d, axis=1)[:, None]).astype(np.float32).astype(np.float64)
     # Half of them end on the way (a light in front of or just behind the sphere).
@@ -55,23 +55,28 @@ def shadow_rays(rng, r):
     return o, d, maxt
 
 
-def mitsdf_factor(scene, o, d, maxt, **settings):
+def mitsdf_factor(scene, o, d, maxt, k=K, **settings):
     ray = mi.Ray3f(mi.Point3f(*o.T.astype(np.float32)), mi.Vector3f(*d.T.astype(np.float32)))
     ray.maxt = mi.Float(maxt)
-    return np.array(mitsdf.soft_shadow(scene, ray, K, 4096, **settings))
+    return np.array(mitsdf.soft_shadow(scene, ray, k, 4096, **settings))
 
 
-@pytest.mark.parametrize("r", [0.7, 0.05])
-def test01_closed_form_penumbra_is_the_exact_minimum(rng, r):
+@pytest.mark.parametrize("r, k", [(0.7, K), (0.05, K), (0.05, 400.0)],
+                         ids=["r0.7", "r0.05", "r0.05-from-afar"])
+def test01_closed_form_penumbra_is_the_exact_minimum(rng, r, k):
+    """The last case: origins 17 from a sphere of radius 0.05 (the float32 terms of the
+    closed form cancel there unless written as ``mitsdf.penumbras`` writes them)."""
     scene = mi.load_dict({"type": "scene", "s": {"type": "sdf_sphere", "radius": r,
                                                  "center": CENTER.tolist()}})
     assert scene.shapes()[0].record.penumbra is not None
-    o, d, maxt = shadow_rays(rng, r)
-    f = mitsdf_factor(scene, o, d, maxt)
-    f_ref = reference_factor(o, d, maxt.astype(np.float64), CENTER, r)
+    o, d, maxt = shadow_rays(rng, r, k)
+    f = mitsdf_factor(scene, o, d, maxt, k)
+    f_ref = reference_factor(o, d, maxt.astype(np.float64), CENTER, r, k)
     # Not vacuous: penumbrae and blocked rays both.
     assert np.mean((f_ref > 0) & (f_ref < 1)) > 0.15 and np.mean(f_ref == 0) > 0.1
-    assert np.abs(f - f_ref).max() <= 1e-5, np.abs(f - f_ref).max()   # measured: 8e-7
+    # The factor smoothstep(k m) moves by at most 1.5 k dm: a bound on the minimum m of
+    # 1e-6 (measured: factors within 9e-7 at k 8, 1.6e-5 at k 400, i.e. dm <= 1.2e-7).
+    assert np.abs(f - f_ref).max() <= 1.5 * k * 1e-6, np.abs(f - f_ref).max()
 
 
 def test02_the_march_converges_to_the_closed_form_where_it_samples_the_minimum(rng):
