@@ -1,6 +1,7 @@
 """The float64 references of the tests and the studies: closed-form ray intersections, a
-dense root-finding marcher, the distortion written out on its own, and ray sets. NumPy only:
-nothing here imports mitsdf, Mitsuba or Dr.Jit (running mitsdf on these rays is
+dense root-finding marcher, the distortion, the composites' smooth minimum and fold and the
+modifiers written out on their own (from the formulas in mitsdf's docstrings), and ray sets.
+NumPy only: nothing here imports mitsdf, Mitsuba or Dr.Jit (running mitsdf on these rays is
 ``mitsdf_studies.rays``).
 
 Every ray here is o + t d with |d| = 1; arrays are (N, 3). A miss is t = inf.
@@ -204,3 +205,99 @@ def sdf_torus64(q, R, r):
 def gradient64(F, p, h=1e-6):
     e = np.eye(3)
     return np.stack([(F(p + h * e[i]) - F(p - h * e[i])) / (2 * h) for i in range(3)], 1)
+
+
+# ---- composition and modifiers, written out from their documented formulas -----------------
+# (composite.py and modifiers.py's docstrings; none of mitsdf's code.) Fields are functions
+# of (n, 3) float64 points; values are float64 (n,) arrays.
+
+def local64(p, matrix=None, center=(0.0, 0.0, 0.0)):
+    """A shape's centred local point q = A^-1 (p - t) - c of world (or parent) points p,
+    ``matrix`` its 4x4 to_world (None: identity), ``center`` its c."""
+    if matrix is not None:
+        inv = np.linalg.inv(np.asarray(matrix, np.float64))
+        p = p @ inv[:3, :3].T + inv[:3, 3]
+    return p - np.asarray(center, np.float64)
+
+
+def smallest_scale64(matrix):
+    """The smallest singular value of a to_world's linear part (None: 1)."""
+    if matrix is None:
+        return 1.0
+    return float(np.linalg.svd(np.asarray(matrix, np.float64)[:3, :3], compute_uv=False).min())
+
+
+def smin64(a, b, k):
+    """Quilez's quadratic smooth minimum: min(a, b) - h^2 / (4 k), h = max(k - |a - b|, 0);
+    k = 0: min(a, b)."""
+    if k == 0.0:
+        return np.minimum(a, b)
+    h = np.maximum(k - np.abs(a - b), 0.0)
+    return np.minimum(a, b) - h * h / (4.0 * k)
+
+
+def fold64(op, values, k=0.0):
+    """The children's values folded left to right: union smin(a, b), intersection
+    -smin(-a, -b), difference -smin(-a, b)."""
+    acc = values[0]
+    for v in values[1:]:
+        if op == "union":
+            acc = smin64(acc, v, k)
+        elif op == "intersection":
+            acc = -smin64(-acc, -v, k)
+        elif op == "difference":
+            acc = -smin64(-acc, v, k)
+        else:
+            raise ValueError(op)
+    return acc
+
+
+def elongate64(q, h):
+    """q - clamp(q, -h, h)."""
+    h = np.asarray(h, np.float64)
+    return q - np.clip(q, -h, h)
+
+
+def twist64(q, k):
+    """(x, z) rotated by a = k y."""
+    a = k * q[:, 1]
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([c * q[:, 0] - s * q[:, 2], q[:, 1], s * q[:, 0] + c * q[:, 2]], 1)
+
+
+def bend64(q, k):
+    """(x, y) rotated by a = k x."""
+    a = k * q[:, 0]
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([c * q[:, 0] - s * q[:, 1], s * q[:, 0] + c * q[:, 1], q[:, 2]], 1)
+
+
+def repeat64(F, q, s, count=None, reach=None, above=0.0):
+    """The union (min) of the copies F(q - s c) at the lattice points s c (axes with s_i = 0
+    not repeated), |c_i| <= n_i for ``count`` n, else infinite.
+
+    Without ``reach``: every copy (``count`` needed), by brute force: exact. With ``reach``,
+    given that F > ``above`` wherever |x| > reach: each copy only where q is within reach of
+    it, and the result is min(above, the union): exact wherever the union is at most
+    ``above`` (the cost: the copies that can matter there)."""
+    s = np.asarray(s, np.float64)
+    axes = [i for i in range(3) if s[i] > 0.0]
+    if count is not None:
+        ranges = [np.arange(-int(count[i]), int(count[i]) + 1) for i in axes]
+        base = np.zeros((len(q), len(axes)))
+    else:
+        ranges = [np.arange(-j, j + 1) for j in
+                  (int(np.ceil(reach / s[i] + 0.5)) for i in axes)]
+        base = np.stack([np.round(q[:, i] / s[i]) for i in axes], 1)
+    out = np.full(len(q), np.inf if reach is None else above, np.float64)
+    for offsets in np.stack(np.meshgrid(*ranges, indexing="ij"), -1).reshape(-1, len(axes)):
+        x = q.copy()
+        for j, i in enumerate(axes):
+            x[:, i] -= s[i] * (base[:, j] + offsets[j])
+        if reach is None:
+            out = np.minimum(out, F(x))
+            continue
+        near = np.linalg.norm(x, axis=1) <= reach
+        if near.any():
+            out[near] = np.minimum(out[near], F(x[near]))
+    return out
