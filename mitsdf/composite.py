@@ -26,9 +26,11 @@ blend instruction.
 
 **Bounds.** A union's box is the union of its children's (in the parent's frame: each child's
 clipping box carried by its ``to_world``), an intersection's their overlap, a difference's its
-first child's; a smooth blend adds at most k / 4 to a union, and the box is padded by it for
-every operator. An unbounded child makes a union unbounded (and is left out of an
-intersection's overlap).
+first child's; a smooth blend adds at most k / 4 to a union, the composite's own round and
+onion their values, and each child's box is grown by that pad times L_i / unit-scale
+(``_child_box``: a child's value underestimates its distance by up to that factor) for every
+operator. An unbounded child makes a union unbounded (and is left out of an intersection's
+overlap).
 
 **Values.** The composite's kernel values are its own (``smoothness``) and, per child, the
 child's params, ``center``, ``to_local``, ``to_world`` and ``unit``, named ``c{i}.{name}``:
@@ -72,8 +74,15 @@ def _smallest_singular(matrix):
     return float(np.linalg.svd(a, compute_uv=False).min())
 
 
-def _child_box(record):
-    """The child's clipping box in the parent's frame (float64 lo, hi), or None: unbounded."""
+def _child_box(record, pad=0.0):
+    """The child's clipping box in the parent's frame (float64 lo, hi), or None: unbounded,
+    grown so that it holds every point where the child's value v_i is at most ``pad`` (a
+    blend's k / 4, the parent's round and onion). Outside the child's own box its field is at
+    least the local distance to that box (the box holds the surface, with the distortion's
+    displacement and the modifiers' guard), so at a parent distance D outside the box's image
+    v_i >= D s_i / (L_i sigma_max_i) (sigma_max_i, s_i: the largest and smallest singular
+    values of its to_world): the pad is pad L_i sigma_max_i / s_i, not pad (measured: a rounded
+    union of a sphere scaled (1, 2, 1) lost its tips, tests/test_properties_composition.py)."""
     if record.bound[0] != "box":
         return None
     lo, hi, c = (record.host[k][1].astype(np.float64).reshape(3)
@@ -81,7 +90,9 @@ def _child_box(record):
     m = record.host["to_world"][1][0].astype(np.float64)
     corners = np.array([[(hi if (k >> i) & 1 else lo)[i] for i in range(3)] for k in range(8)])
     world = (corners + c) @ m[:3, :3].T + m[:3, 3]
-    return world.min(axis=0), world.max(axis=0)
+    sv = np.linalg.svd(m[:3, :3], compute_uv=False)
+    grow = pad * sv.max() / (sv.min() * float(record.host["inv_lipschitz"][1]))
+    return world.min(axis=0) - grow, world.max(axis=0) + grow
 
 
 class CompositeCore:
@@ -112,11 +123,12 @@ class CompositeCore:
             out.append((f"c{i}.unit", mi.Float, unit))
         return out
 
-    def bounds(self):
+    def bounds(self, value_pad=0.0):
         """("box", lo, hi) in the composite's frame (see the module docstring), ("all",), or
-        None: the intersection is empty."""
-        boxes = [_child_box(r) for r in self.records]
-        pad = 0.25 * self.k
+        None: the intersection is empty. ``value_pad``: what the composite's own value
+        operators (round, onion) add to the region its surface can reach."""
+        pad = 0.25 * self.k + value_pad
+        boxes = [_child_box(r, pad) for r in self.records]
         if self.op == "union":
             if any(b is None for b in boxes):
                 return ("all",)
@@ -132,7 +144,7 @@ class CompositeCore:
             if boxes[0] is None:
                 return ("all",)
             lo, hi = boxes[0]
-        return "box", [float(v) - pad for v in lo], [float(v) + pad for v in hi]
+        return "box", [float(v) for v in lo], [float(v) for v in hi]
 
     # ---- the kernel ------------------------------------------------------------------------
     def _children(self, q, P):

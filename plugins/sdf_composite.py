@@ -162,7 +162,8 @@ class SDFComposite(SDFShape):
         cc = CompositeCore(self.OPERATOR, records, k, smooth,
                            [len(_leaves(c)) for c in self.children],
                            any(r.uv is not None for r in records))
-        bounds = cc.bounds()
+        bounds = cc.bounds(sum(float(modifiers.values[n]) for n in ("round", "onion")
+                               if modifiers.on[n]))
         if bounds is None:
             fail(self.plugin, "children", "do not overlap: the intersection of their boxes "
                  "is empty")

@@ -22,9 +22,9 @@ made by elongate, twist, bend and the distortion; round and onion on the value).
 surface does not depend on the v_i's scale; what reads the values does (a smooth blend, round
 and onion on a composite), so below such a node the trees hold only what has a written-out
 factor: distortion (1 + sqrt(axes) |alpha beta|), elongate, round and onion (1); no twist,
-bend (whose factor is not written out here) or repetition. Round and onion on a composite are
-drawn with children of exact units only (undistorted, rigid or uniformly scaled): two mitsdf
-bugs (test06, test07, strict xfails) make the other cases fail. A child scaled non-uniformly
+bend (whose factor is not written out here) or repetition: a mitsdf bug (test07, a strict
+xfail) makes those cases fail. test06 holds the reproducers of a bug fixed since (a
+composite's box cut the surface of scaled or distorted children off). A child scaled non-uniformly
 makes the field a bound only: the surface is what must agree.
 
 Runs are reproducible: hypothesis keeps no example database, and each case has its own fixed
@@ -101,7 +101,6 @@ def placement(scale, move):
 
 WORLD_TRANSFORM = placement(floats(0.6, 1.6), vec(-0.3, 0.3))     # rigid, uniformly scaled
 CHILD_TRANSFORM = placement(vec(0.6, 1.5), vec(-0.4, 0.4))        # scaled per axis
-RIGID_TRANSFORM = placement(floats(0.6, 1.5), vec(-0.4, 0.4))     # rigid, uniformly scaled
 SMOOTHNESS = st.one_of(st.just(0.0), floats(0.02, 0.5))
 
 
@@ -133,27 +132,22 @@ def leaf(draw, kinds, mods=st.just({}), place=CHILD_TRANSFORM, distort=True):
 
 @st.composite
 def composite(draw, op=None, kinds=BOUNDED + ["plane"], place=CHILD_TRANSFORM, nest=True,
-              distort=False, read=False, exact_units=False):
+              distort=False, read=False):
     """2-3 children, random smoothness (0 half the time), one child in five a composite
     itself (of bounded children). Where nothing reads the children's values (a hard fold
-    under no smooth blend: ``read`` false), children may also be twisted, bent or repeated.
-    ``exact_units``: children whose values are their distances in the composite's units (no
-    distortion, rigid or uniformly scaled): what round and onion on the composite are drawn
-    with (see test06)."""
+    under no smooth blend: ``read`` false), children may also be twisted, bent or repeated
+    (test07)."""
     op = op or draw(st.sampled_from(["union", "intersection", "difference"]))
     k = draw(SMOOTHNESS)
     read = read or k > 0.0
     names = SMOOTH_SAFE if read else SMOOTH_SAFE + ("twist", "bend", "repeat_count")
     child_mods = st.one_of(st.just({}), some_modifiers(names, 1, 2, ON_COMPOSITES))
-    child_place = RIGID_TRANSFORM if exact_units else CHILD_TRANSFORM
     children = []
     for i in range(draw(st.integers(2, 3))):
         if nest and draw(st.integers(0, 4)) == 0:
-            children.append(draw(composite(kinds=BOUNDED, place=child_place, nest=False,
-                                           read=read, exact_units=exact_units)))
+            children.append(draw(composite(kinds=BOUNDED, nest=False, read=read)))
         else:
-            children.append(draw(leaf(kinds, child_mods, child_place,
-                                      distort=not exact_units)))
+            children.append(draw(leaf(kinds, child_mods)))
     return {"op": op, "k": k, "children": children, "center": draw(vec(-0.3, 0.3)),
             "m": matrix(draw(place)), "mods": {},
             "distortion": draw(DISTORTION) if distort else None}
@@ -354,10 +348,10 @@ def test03_modifier_combinations_on_primitives():
 
 def with_modifiers(mods):
     """A composite taking ``mods``: with round or onion, which read its value, of children
-    of exact units (test06, test07)."""
-    exact = bool({"round", "onion"} & set(mods))
-    return composite(kinds=BOUNDED, place=WORLD_TRANSFORM, nest=False, read=exact,
-                     exact_units=exact).map(lambda c: {**c, "mods": mods})
+    without twist, bend or repetition (test07); scaled per axis and distorted (test06)."""
+    read = bool({"round", "onion"} & set(mods))
+    return composite(kinds=BOUNDED, place=WORLD_TRANSFORM, nest=False,
+                     read=read).map(lambda c: {**c, "mods": mods})
 
 
 def test04_modifiers_on_composites():
@@ -408,21 +402,18 @@ def agrees(t, t_ref):
 
 
 SCALE_Y2 = matrix(([1, 0, 0], 0.0, [1.0, 2.0, 1.0], [0, 0, 0]))
-BOUNDS_BUG = ("mitsdf bug: a composite's box is padded by round + onion (and by k / 4 for a "
-              "blend) in its own units, which assumes that each child's value v_i = f_i s_i / "
-              "L_i is at least its distance to the child's box; for a child scaled "
-              "non-uniformly or distorted it is less, and the box cuts the surface off")
 GUARD_BUG = ("mitsdf bug: a twisted or bent child's guarded value outside its cell box "
              "(L b + r + t, b the distance to the box) is 0 at the box: a parent that reads "
              "the value (round, onion, a smooth blend) makes a spurious surface at that box")
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=BOUNDS_BUG)
 @pytest.mark.parametrize("case", ["round_scaled_child", "round_distorted_child",
                                   "smooth_union_scaled_children"])
 def test06_bounds_of_a_composite_of_scaled_or_distorted_children(case):
-    """float64 t: 3.801, 4.316, 3.766; mitsdf: a miss, for each (the ray enters the box
-    inside the solid). The first case's child alone, rounded by 0.1, is hit at 3.801."""
+    """float64 t: 3.801, 4.316, 3.766. Before the children's boxes were grown by the pad
+    times L_i sigma_max / s_i (``composite._child_box``), mitsdf missed each: the box padded
+    by round + onion + k / 4 in the composite's units cut the surface off (the ray entered
+    it inside the solid). The first case's child alone, rounded by 0.1, is hit at 3.801."""
     node, o, d = {
         "round_scaled_child": (composition("union", [sphere(0.5, m=SCALE_Y2)], round=0.1),
                                [0.01, 5, 0.02], [0, -1, 0]),
