@@ -25,10 +25,12 @@ a rotation by an angle k * (one coordinate), whose Jacobian is R + k w e^T with 
 distance from the rotation axis; its largest singular value is (m + sqrt(m^2 + 4)) / 2, m =
 |k| rho. Rho is bounded over the region the field is evaluated in (the shape's box carried
 through the stages, ``Modifiers.bounds``), so the factor holds there. Outside it the field
-is *guarded*: a shape with twist or bend returns L * (distance to that box) + r + t there
-(a lower bound of the distance to the surface, positive after the value operators), so the
-factor holds for every point a march, a soft shadow, a repetition's neighbour or a parent
-composite evaluates.
+is *guarded*: a shape with twist or bend returns there the larger of L * (distance to that
+box) + r + t and its own field divided by how much larger the factor is on the way back to
+the box (both lower bounds of L times the distance to the surface, positive after the value
+operators, the second zero only on the surface), so the factor holds for every point a
+march, a soft shadow, a repetition's neighbour or a parent composite evaluates, and a parent
+that reads the value (round, onion, a smooth blend) sees no false surface at the box.
 """
 
 import math
@@ -66,6 +68,7 @@ class Modifiers:
         self.lipschitz = 1.0      # twist and bend's factor (set by ``bounds``)
         self.cell = None          # the box one copy lies in (set by ``bounds``)
         self.total_lipschitz = 1.0  # the shape's whole factor (set by the shape): ``far``
+        self.rhos = {}            # twist's and bend's rho over the cell (set by ``bounds``)
 
     @property
     def guarded(self):
@@ -101,6 +104,7 @@ class Modifiers:
             spec += [("cell_lo", mi.Vector3f, self.cell[0]), ("cell_hi", mi.Vector3f, self.cell[1])]
         if self.guarded or self.axes:
             spec.append(("lipschitz", mi.Float, self.total_lipschitz))
+        spec += [(f"{n}_rho", mi.Float, rho) for n, rho in self.rhos.items()]
         return spec
 
     # ---- bounds and the Lipschitz factor ------------------------------------------------
@@ -156,13 +160,32 @@ class Modifiers:
             lo = [a - min(max(a, -e), e) for a, e in zip(lo, h)]
             hi = [b - min(max(b, -e), e) for b, e in zip(hi, h)]
         L = 1.0
+        self.rhos = {}
         if self.on["twist"]:
             r = _rho(lo, hi, (0, 2))
             L *= spread(abs(self.values["twist"]) * r)
+            self.rhos["twist"] = r
             lo, hi = [-r, lo[1], -r], [r, hi[1], r]
         if self.on["bend"]:
-            L *= spread(abs(self.values["bend"]) * _rho(lo, hi, (0, 1)))
+            self.rhos["bend"] = _rho(lo, hi, (0, 1))
+            L *= spread(abs(self.values["bend"]) * self.rhos["bend"])
         return L
+
+    def _spread_beyond(self, q, P):
+        """How much larger than over the cell twist's and bend's factor is on the segments
+        from q to the cell (a product of spread(|k| max(rho(q), rho_cell)) / spread(|k|
+        rho_cell)): rho of the elongated point (|(x, z)| for twist, convex in q, and for bend
+        |(x, y)|, or |q| behind a twist, which keeps the norm) is at most the larger of its
+        values at the segment's ends, one of them in the cell."""
+        e = q - dr.clip(q, -P["elongate"], P["elongate"]) if self.on["elongate"] else q
+        rho = {"twist": dr.norm(mi.Vector2f(e.x, e.z)),
+               "bend": dr.norm(e) if self.on["twist"] else dr.norm(mi.Vector2f(e.x, e.y))}
+        ratio = mi.Float(1.0)
+        for n in self.rhos:
+            k = dr.abs(P[n])
+            m, m0 = k * dr.maximum(rho[n], P[f"{n}_rho"]), k * P[f"{n}_rho"]
+            ratio *= (m + dr.sqrt(dr.fma(m, m, 4.0))) / (m0 + dr.sqrt(dr.fma(m0, m0, 4.0)))
+        return ratio
 
     # ---- the kernel ---------------------------------------------------------------------
     def domain(self, q, P):
@@ -207,7 +230,15 @@ class Modifiers:
             out = dr.maximum(dr.maximum(lo - q, q - hi), 0.0)
             b = dr.norm(out)
             d, *payload = inner(q, P)
-            return (dr.select(b > 0.0, self.far(b, P), d), *payload)
+            # Outside the cell also the field itself, divided by how much larger the factor
+            # is on the way back to the cell (a lower bound too, zero only on the surface):
+            # far(b) alone is 0 at the cell after round and onion, and a parent reading the
+            # value (round, onion, a smooth blend) made a flat surface of the cell's box
+            # (tests/test_properties_composition.py, test07). d - r - t >= 0 out there: the
+            # cell holds the padded surface.
+            pad = self.far(mi.Float(0.0), P)
+            scaled = (d - pad) / self._spread_beyond(q, P) + pad
+            return (dr.select(b > 0.0, dr.maximum(self.far(b, P), scaled), d), *payload)
         return guarded
 
     def repetition(self, inner):

@@ -22,9 +22,10 @@ made by elongate, twist, bend and the distortion; round and onion on the value).
 surface does not depend on the v_i's scale; what reads the values does (a smooth blend, round
 and onion on a composite), so below such a node the trees hold only what has a written-out
 factor: distortion (1 + sqrt(axes) |alpha beta|), elongate, round and onion (1); no twist,
-bend (whose factor is not written out here) or repetition: a mitsdf bug (test07, a strict
-xfail) makes those cases fail. test06 holds the reproducers of a bug fixed since (a
-composite's box cut the surface of scaled or distorted children off). A child scaled non-uniformly
+bend (whose factor is not written out here; test07 writes it out for its cases) or
+repetition. test06 and test07 hold the reproducers of two bugs these tests found, fixed since:
+a composite's box cut the surface of scaled or distorted children off, and a twisted child's
+guard made flat faces under a parent's round, onion or blend. A child scaled non-uniformly
 makes the field a bound only: the surface is what must agree.
 
 Runs are reproducible: hypothesis keeps no example database, and each case has its own fixed
@@ -402,9 +403,6 @@ def agrees(t, t_ref):
 
 
 SCALE_Y2 = matrix(([1, 0, 0], 0.0, [1.0, 2.0, 1.0], [0, 0, 0]))
-GUARD_BUG = ("mitsdf bug: a twisted or bent child's guarded value outside its cell box "
-             "(L b + r + t, b the distance to the box) is 0 at the box: a parent that reads "
-             "the value (round, onion, a smooth blend) makes a spurious surface at that box")
 
 
 @pytest.mark.parametrize("case", ["round_scaled_child", "round_distorted_child",
@@ -431,22 +429,21 @@ def test06_bounds_of_a_composite_of_scaled_or_distorted_children(case):
     assert agrees(t, t_ref), (t, t_ref)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=GUARD_BUG)
 @pytest.mark.parametrize("case", ["onion", "round", "smooth_union"])
 def test07_a_composite_reading_a_twisted_childs_value(case):
-    """The float64 tree does not write twist's factor out; documented, it is L = (m +
-    sqrt(m^2 + 4)) / 2 at m = |k| rho, rho the largest distance from the axis over the cell
-    box (0.6 for the box here: L = 1.34; 1.5 would give L = 2). No L in [1, 2] gives
-    mitsdf's t: float64 t 4.650 to 4.600, 4.650 to 4.600, 3.875 to 3.829; mitsdf 4.526,
-    4.526, 3.582, on a flat face of normal +z at the child's cell box (|z| <= 0.424 and
-    1.414; + 0.05 for onion and round). Alone with onion 0.05, the twisted box is hit at
-    4.650, the twisted sphere at 3.950."""
+    """The child's factor as documented (modifiers.py): L = (m + sqrt(m^2 + 4)) / 2 at m =
+    |k| rho, rho the largest distance from the axis over the cell box (the square |x|, |z| <=
+    rho0 that the twist can reach, rho0 that of the untwisted box, elongation undone): the
+    box, rho0 = |(0.3, 0.3)|, rho = sqrt(2) rho0 = 0.6, L = 1.344; the sphere elongated by
+    0.25 on x, rho0 = |(1, 1)|, rho = 2, L = 2.414. float64 t 4.6332, 4.6332, 3.8151. Before
+    the guard also read the field outside the cell (``Modifiers.guard``), mitsdf gave 4.526,
+    4.526, 3.582: flat faces of normal +z at the cell box, where the guard's value L b + r +
+    t fell to 0 after the parent's onion, round or blend."""
     twisted = (sphere(1.0, elongate=[0.25, 0.0, 0.0], twist=-1.0) if case == "smooth_union"
                else box([0.3, 0.5, 0.3], twist=1.0))
     node = (composition("union", [twisted, sphere(1.0)], k=0.5) if case == "smooth_union"
             else composition("union", [twisted], **{case: 0.05}))
-    results = []
-    for L in (1.0, 1.25, 1.5, 1.75, 2.0):
-        twisted["L"] = L
-        results.append(first_hit(node, [0.02, 0.01, 5], [0, 0, -1]))
-    assert any(agrees(t, t_ref) for t, t_ref in results), results
+    rho = 2.0 if case == "smooth_union" else math.sqrt(2.0) * math.hypot(0.3, 0.3)
+    twisted["L"] = 0.5 * (rho + math.sqrt(rho * rho + 4.0))
+    t, t_ref = first_hit(node, [0.02, 0.01, 5], [0, 0, -1])
+    assert agrees(t, t_ref), (t, t_ref)
