@@ -18,12 +18,14 @@ shapes instead, indexed per lane by the registry id of the lane's shape:
   ``mi.DirectionSample3f(scene, si, ref)``, the emitter gathered from a table.
 - ``surface_interaction(pi, ray, ...)``: ``pi.compute_surface_interaction`` for hits of the
   scene's native shapes, dispatched as ``bsdf`` (a 1-sphere frame on a native floor took 1.2
-  ms alone and 33.5 ms beside the 256-sphere scene, 8x8; now 1.9) where other shapes are
-  alive. Where at most ``OTHERS_MAX`` shapes outside the scene are (``kernel_data.registry_bound``),
-  Mitsuba's own call: the switch over the shapes' bound methods traces each shape's code on
-  its own (650 more operations in ``sdf_path``'s kernel on the Cornell box, whose six
-  rectangles Mitsuba's call compiles once), and made ``sdf_path`` x1.24 ``path`` there
-  against x0.93 with Mitsuba's call (one thread, 128^2, 16 spp).
+  ms alone and 33.5 ms beside the 256-sphere scene, 8x8; now 1.9). Where the scene has more
+  than ``INLINE_MAX`` native shapes and no more shapes live outside it than it has natives
+  (``kernel_data.registry_bound``), Mitsuba's own call: the switch over the shapes' bound
+  methods traces each shape's code on its own (650 more operations in ``sdf_path``'s kernel
+  on the Cornell box, whose six rectangles Mitsuba's call compiles once), and made
+  ``sdf_path`` x1.24 ``path`` there against x0.93 with Mitsuba's call (one thread, 128^2, 16
+  spp); but Mitsuba's call costs more with every shape alive (an analytic sphere's frame at
+  512^2: 9.2 ms by the lookup, 11.0 by Mitsuba's call beside 24 other shapes).
 
 Scenes with instances (or no shapes) get Mitsuba's own calls: a shapegroup's shapes, which its
 hits name, are out of Python's reach in Mitsuba 3.9.1. The tables are data, not literals (the
@@ -42,7 +44,8 @@ from mitsdf.shape_record import is_sdf_shape
 # Up to INLINE_MAX BSDFs inlined, up to SWITCH_MAX a dr.switch, more Mitsuba's calls.
 INLINE_MAX = 3
 SWITCH_MAX = 16
-# Native interactions: Mitsuba's call where at most this many shapes outside the scene live.
+# Native interactions: Mitsuba's call where at most this many shapes outside the scene live
+# (and no more than the scene's natives).
 OTHERS_MAX = 32
 
 # The BSDF methods mitsdf's integrators call, with the number of arguments before ``active``.
@@ -85,7 +88,9 @@ class SceneCalls:
         self._emitter_slots, self._emitters = emitter_slots, emitters
         self._native_slots = native_slots
         bound = kernel_data.registry_bound("Shape")
-        self._alone = bound is not None and bound - 1 - len(shapes) <= OTHERS_MAX
+        others = None if bound is None else bound - 1 - len(shapes)
+        self._alone = (len(self._natives) > INLINE_MAX and others is not None
+                       and others <= min(OTHERS_MAX, len(self._natives)))
 
     def bsdf(self, si):
         """``si.bsdf()``."""

@@ -239,8 +239,9 @@ def test04_surface_interaction_matches_mitsuba(count, flags, monkeypatch):
 
 
 def test05_native_interactions_are_mitsubas_call_unless_many_other_shapes_live():
-    """Mitsuba's call where at most OTHERS_MAX shapes outside the scene are alive (it compiles
-    shapes of one kind once: faster), the scene's own dispatch beside a larger scene."""
+    """Mitsuba's call where the scene has more natives than the lookup inlines and no more
+    shapes live outside it than it has natives (it compiles shapes of one kind once: faster),
+    the scene's own lookup beside a larger scene."""
     import gc
     gc.collect()
     scene = _natives(dispatch.INLINE_MAX + 2)
@@ -248,7 +249,8 @@ def test05_native_interactions_are_mitsubas_call_unless_many_other_shapes_live()
     bound = kernel_data.registry_bound("Shape")
     assert bound is not None and bound > max(ids)
     others = bound - 1 - len(ids)
-    assert dispatch.SceneCalls(scene)._alone == (others <= dispatch.OTHERS_MAX)
+    assert dispatch.SceneCalls(scene)._alone == (others <= dispatch.INLINE_MAX + 2)
+    assert not dispatch.SceneCalls(_natives(dispatch.INLINE_MAX))._alone   # inlined
     crowd = mi.load_dict({"type": "scene", **{f"s{i}": {"type": "sphere", "center": [i, 5, 0],
                                                          "radius": 0.1}
                                               for i in range(dispatch.OTHERS_MAX + 1)}})
