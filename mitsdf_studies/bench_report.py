@@ -82,7 +82,13 @@ def missed(r):
                      f"Python `prb` takes x{pp['prb']['ms'] / pp['path']['ms']:.2f} and "
                      f"`sdf_path` x{pp['sdf_path native']['ms'] / pp['path']['ms']:.2f}; the SDF "
                      f"shapes add x{pp['sdf_path']['ms'] / pp['sdf_path native']['ms']:.2f} "
-                     "over `sdf_path` on native shapes (see \"Path tracing\" below).")
+                     "over `sdf_path` on native shapes (see \"Path tracing\" below). That "
+                     "overhead is the lookup of the native surface interactions "
+                     "(`mitsdf.dispatch`), which serves here because the bench's other scenes "
+                     "are alive in its process; in a process holding the box alone Mitsuba's "
+                     "own call serves them, and `sdf_path` took x0.93 (native) and x1.00 (SDF "
+                     "shapes) the time of `path` (one thread, 128^2, 16 spp, interleaved; "
+                     "`tests/test_dispatch.py::test05` has the rule).")
     soft = t.get("sphere time / analytic, sdf_phong's default (soft) shadows")
     sb = r.get("sphere_breakdown")
     if soft and not soft["met"] and sb:
@@ -90,26 +96,36 @@ def missed(r):
         shadow = ms[4] - ms[1]
         native = p["analytic_soft"]["ms"] - p["analytic"]["ms"]
         notes.append(f"- Under `sdf_phong`'s default soft shadows the SDF sphere takes "
-                     f"x{soft['value']:.2f} the analytic one: its penumbra is a march through "
-                     f"the shadow box ({shadow:.1f} ms at {sb['res']}^2), where a native shape "
-                     f"casts a hard shadow, one ray test ({native:.1f} ms). The closed-form hit "
-                     "itself is at x{0:.2f}; a closed-form penumbra of the undistorted sphere "
-                     "is the lever left (not built).".format(t["sphere time / analytic"]["value"]))
+                     f"x{soft['value']:.2f} the analytic one. Its penumbra is in closed form "
+                     "(`mitsdf.penumbras`: the exact minimum of k h / t along the shadow ray, "
+                     f"one float64 evaluation) and costs {shadow:.1f} ms at {sb['res']}^2, where "
+                     f"a native shape casts a hard shadow, one ray test ({native:.1f} ms); the "
+                     "closed-form hit itself is at x{0:.2f}.".format(
+                         t["sphere time / analytic"]["value"]))
     wc = t.get("warp gradient / plain gradient, cheapest setting within 2% error")
     we = t.get("warp error at the default settings")
     if (wc and not wc["met"]) or (we and not we["met"]):
         wt = r["warp"]
         cost = f"x{wc['value']:.1f}" if wc else "more than x4"
+        plain = next(row for row in wt["rows"] if not row["warp"])
+        base = 0.5 * (plain["forward_ms"] + plain["reverse_ms"])
+        cheapest = min((row for row in wt["rows"] if row["warp"]),
+                       key=lambda row: row["forward_ms"] + row["reverse_ms"])
+        floor = 0.5 * (cheapest["forward_ms"] + cheapest["reverse_ms"]) / base
         notes.append(
             "- The warp: each sample evaluates its field at five film positions (the sample "
             "and four neighbours, for the divergence), at each of its points along the ray a "
             "distance and a gradient, and two more gradients for each point's Newton step: "
             "at 16 points, 80 distances and 240 gradients per sample against the plain "
             f"render's few, so the warp costs {cost} the plain gradient at its cheapest "
-            "setting within 2% (target <= 4). The errors are against one finite difference "
-            f"of one seed at {wt['fd_spp']} spp, whose own scatter between seeds is about 1.5% "
-            "(\"Derivatives on a distorted shape\"): the 2% line cannot be drawn finer than "
-            "that here.")
+            "setting within 2% (target <= 4). The measured floor of this design is its "
+            f"cheapest row, {cheapest['points']} points without refinement, at "
+            f"x{floor:.1f} ({100 * cheapest['rel_error']:.0f}% off): no setting of these "
+            "quadratures reaches x4. The lever left is fewer points per ray, at the closest "
+            "approach that the primary march already passes (not built). The errors are "
+            f"against one finite difference of one seed at {wt['fd_spp']} spp, whose own "
+            "scatter between seeds is about 1.5% (\"Derivatives on a distorted shape\"): the "
+            "2% line cannot be drawn finer than that here.")
     first = t["first frame s"]
     if not first["met"]:
         notes.append(f"- The first frame takes {first['value']:.2f} s (target {goal(first)}): "
@@ -223,6 +239,9 @@ def write_report(r, out):
         for key, row in dd["rows"].items():
             lines.append(f"| `{key}` | {row['warp']:.2f} | {row['fd']:.2f} | "
                          f"{row['fd_stderr']:.2f} | {100 * row['rel_error']:.1f}% |")
+        lines += ["", "The undistorted sphere's silhouettes in the same setting, against Mitsuba's "
+                  "`prb_projective` on its analytic sphere: `silhouettes.md` "
+                  "(`python -m mitsdf_studies.silhouettes --out DIR`, about 2 minutes)."]
     mr = r["many"]
     lines += ["", f"## Many shapes ({mr['meta']['res']}^2, 1 spp, {mr['meta']['integrator']}; a "
               "grid of spheres on a floor, every fourth SDF sphere distorted)", "",
