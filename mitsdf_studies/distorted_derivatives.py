@@ -29,20 +29,26 @@ def weights(res=RES):
     return ((0.3 + xx) * (1.0 + 0.3 * np.cos(2.0 * yy)))[..., None] * np.array([1.0, 0.8, 0.6])
 
 
-def scene(spp, res=RES, **integrator):
+def setting(integrator, shape, spp, res=RES):
+    """The scene of this setting with ``integrator`` and ``shape`` (dicts): a constant
+    environment, the camera on +z, a tent filter (shared by ``mitsdf_studies.silhouettes``)."""
     T = mi.ScalarTransform4f
     return mi.load_dict({
-        "type": "scene",
-        "integrator": {"type": "sdf_path", "max_depth": 2, "warp": True, **integrator},
-        "s": {"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
-              "distort_alpha": 6.0, "distort_beta": 0.1,
-              "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.3}}},
+        "type": "scene", "integrator": integrator, "s": shape,
         "env": {"type": "constant", "radiance": {"type": "rgb", "value": 1.0}},
         "sensor": {"type": "perspective", "fov": 35,
                    "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
                    "film": {"type": "hdrfilm", "width": res, "height": res,
                             "pixel_format": "rgb", "rfilter": {"type": "tent"}},
                    "sampler": {"type": "independent", "sample_count": spp}}})
+
+
+def scene(spp, res=RES, **integrator):
+    return setting({"type": "sdf_path", "max_depth": 2, "warp": True, **integrator},
+                   {"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
+                    "distort_alpha": 6.0, "distort_beta": 0.1,
+                    "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.3}}},
+                   spp, res)
 
 
 def _moved(params, key, base, x):

@@ -18,23 +18,11 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf_studies.distorted_derivatives import RES, weights
+from mitsdf_studies.distorted_derivatives import RES, setting as scene, weights
 
 RADIUS, CENTER = 0.8, (0.1, 0.05, 0.0)
 KEYS = ("radius", "center.x")
 FD_STEP = 2e-2
-
-
-def scene(integrator, shape, spp, res=RES):
-    T = mi.ScalarTransform4f
-    return mi.load_dict({
-        "type": "scene", "integrator": integrator, "s": shape,
-        "env": {"type": "constant", "radiance": {"type": "rgb", "value": 1.0}},
-        "sensor": {"type": "perspective", "fov": 35,
-                   "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
-                   "film": {"type": "hdrfilm", "width": res, "height": res,
-                            "pixel_format": "rgb", "rfilter": {"type": "tent"}},
-                   "sampler": {"type": "independent", "sample_count": spp}}})
 
 
 BSDF = {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.3}}
