@@ -45,8 +45,10 @@ from mitsdf.shape_record import is_sdf_shape
 INLINE_MAX = 3
 SWITCH_MAX = 16
 # Native interactions: Mitsuba's call where at most this many shapes outside the scene live
-# (and no more than the scene's natives).
-OTHERS_MAX = 32
+# (and no more than the scene's natives). Off (-1) by default: Mitsuba's call traces every
+# shape alive, so its kernels change with what else the process holds (the test suite
+# compiled 300-500 new kernels on each run with 32); 32 is the setting measured above.
+OTHERS_MAX = -1
 
 # The BSDF methods mitsdf's integrators call, with the number of arguments before ``active``.
 _ARGUMENTS = {"eval": 3, "pdf": 3, "eval_pdf": 3, "sample": 4, "eval_diffuse_reflectance": 1,

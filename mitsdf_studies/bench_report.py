@@ -84,11 +84,11 @@ def missed(r):
                      f"shapes add x{pp['sdf_path']['ms'] / pp['sdf_path native']['ms']:.2f} "
                      "over `sdf_path` on native shapes (see \"Path tracing\" below). That "
                      "overhead is the lookup of the native surface interactions "
-                     "(`mitsdf.dispatch`), which serves here because the bench's other scenes "
-                     "are alive in its process; in a process holding the box alone Mitsuba's "
-                     "own call serves them, and `sdf_path` took x0.93 (native) and x1.00 (SDF "
-                     "shapes) the time of `path` (one thread, 128^2, 16 spp, interleaved; "
-                     "`tests/test_dispatch.py::test05` has the rule).")
+                     "(`mitsdf.dispatch`); with `dispatch.OTHERS_MAX` set to 32 (off by default: "
+                     "Mitsuba's call makes kernels that change with what else the process holds), "
+                     "a process holding the box alone takes Mitsuba's own call, and `sdf_path` "
+                     "took x0.93 (native) and x1.00 (SDF shapes) the time of `path` (one thread, "
+                     "128^2, 16 spp, interleaved).")
     soft = t.get("sphere time / analytic, sdf_phong's default (soft) shadows")
     sb = r.get("sphere_breakdown")
     if soft and not soft["met"] and sb:

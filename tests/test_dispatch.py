@@ -238,11 +238,13 @@ def test04_surface_interaction_matches_mitsuba(count, flags, monkeypatch):
     np.testing.assert_array_equal(as_ids(ours.instance), as_ids(theirs.instance))
 
 
-def test05_native_interactions_are_mitsubas_call_unless_many_other_shapes_live():
+def test05_native_interactions_are_mitsubas_call_unless_many_other_shapes_live(monkeypatch):
     """Mitsuba's call where the scene has more natives than the lookup inlines and no more
     shapes live outside it than it has natives (it compiles shapes of one kind once: faster),
     the scene's own lookup beside a larger scene."""
     import gc
+    assert not dispatch.SceneCalls(_natives(dispatch.INLINE_MAX + 2))._alone   # off by default
+    monkeypatch.setattr(dispatch, "OTHERS_MAX", 32)
     gc.collect()
     scene = _natives(dispatch.INLINE_MAX + 2)
     ids = kernel_data.registry_ids(mi.ShapePtr, scene.shapes())
