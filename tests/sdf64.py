@@ -35,58 +35,22 @@ def repeat(F, q, s, n=None, reach=1):
     return out
 
 
-def elongate(q, h):
-    return q - np.clip(q, -np.asarray(h), np.asarray(h))
-
-
-def twist(q, k):
-    a = k * q[:, 1]
-    c, s = np.cos(a), np.sin(a)
-    return np.stack([c * q[:, 0] - s * q[:, 2], q[:, 1], s * q[:, 0] + c * q[:, 2]], 1)
-
-
-def bend(q, k):
-    a = k * q[:, 0]
-    c, s = np.cos(a), np.sin(a)
-    return np.stack([c * q[:, 0] - s * q[:, 1], s * q[:, 0] + c * q[:, 1], q[:, 2]], 1)
-
-
-# ---- composition ------------------------------------------------------------------------------
-
-def smin(a, b, k):
-    if k == 0:
-        return np.minimum(a, b)
-    h = np.maximum(k - np.abs(a - b), 0.0) / k
-    return np.minimum(a, b) - h * h * k / 4
+# The modifiers' maps, the smooth minimum, the folds and the local frame are the float64
+# references of mitsdf_studies.reference (written from the docstrings' formulas).
+elongate, twist, bend, smin, local = (ref.elongate64, ref.twist64, ref.bend64, ref.smin64,
+                                      ref.local64)
 
 
 def union(values, k=0.0):
-    acc = values[0]
-    for v in values[1:]:
-        acc = smin(acc, v, k)
-    return acc
+    return ref.fold64("union", values, k)
 
 
 def intersection(values, k=0.0):
-    acc = values[0]
-    for v in values[1:]:
-        acc = -smin(-acc, -v, k)
-    return acc
+    return ref.fold64("intersection", values, k)
 
 
 def difference(values, k=0.0):
-    acc = values[0]
-    for v in values[1:]:
-        acc = -smin(-acc, v, k)
-    return acc
-
-
-def local(p, matrix=None, center=(0, 0, 0)):
-    """The centred local point of a shape with ``to_world`` ``matrix`` (4x4, None: identity)."""
-    if matrix is not None:
-        inv = np.linalg.inv(np.asarray(matrix, float))
-        p = p @ inv[:3, :3].T + inv[:3, 3]
-    return p - np.asarray(center, float)
+    return ref.fold64("difference", values, k)
 
 
 # ---- primitives beyond mitsdf_studies.reference ------------------------------------------------
