@@ -13,6 +13,9 @@ import mitsdf
 from mitsdf import cli
 
 ray = pytest.importorskip("ray")
+# One pytest-xdist worker runs them all: two local Ray clusters at once compete for ports and
+# the module's cluster is shared.
+pytestmark = pytest.mark.xdist_group("ray")
 
 from test_animation import exr, scene  # noqa: E402,F401  (the 16x16 distorted ball; a fixture)
 

@@ -13,6 +13,7 @@ and -1359 (centre x) against finite differences -2264 and -1358.
 """
 
 import os
+import re
 import subprocess
 import sys
 
@@ -106,22 +107,30 @@ def native_scene():
                                    {"type": "direct_projective"}))
 
 
-@pytest.mark.parametrize("key", ["radius", "center.x"])
-def test04_matches_mitsubas_direct_projective(key):
-    """The undistorted sdf_sphere's whole derivative (here all of it at the shadow edge)
-    against Mitsuba's projective-sampling ``direct_projective`` on a native sphere of the
-    same size and place: within 5%, both in forward mode at the same spp. Mitsuba's side
-    runs in a process of its own: ``direct_projective`` leaves AD state behind that makes
-    later forward-mode renders in the process fail ("forward-propagate derivatives across
-    edge ... outside of the current dr.isolate_grad() scope"; after its reverse mode this
-    also hits Mitsuba's own ``prb``)."""
+@pytest.fixture(scope="module")
+def direct_projective():
+    """Mitsuba's ``direct_projective`` derivatives of the native scene, by key. They run in a
+    process of their own, both keys in one (its start and kernels shared): ``direct_projective``
+    leaves AD state behind that makes later forward-mode renders in the process fail
+    ("forward-propagate derivatives across edge ... outside of the current dr.isolate_grad()
+    scope"; after its reverse mode this also hits Mitsuba's own ``prb``)."""
     code = (f"import sys; sys.path.insert(0, {os.path.dirname(__file__)!r})\n"
             "import mitsuba as mi; mi.set_variant('llvm_ad_rgb')\n"
             "import test_shadow_edges as t\n"
-            f"print('derivative', t.direct_projective_derivative({key!r}))\n")
+            "for key in ('radius', 'center.x'):\n"
+            "    print('derivative', key, t.direct_projective_derivative(key))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
-    theirs = float(out.stdout.split("derivative")[-1])
+    # Mitsuba's log lines (colour codes and all) share the stream.
+    return {key: float(value) for key, value in re.findall(r"derivative (\S+) (\S+)", out.stdout)}
+
+
+@pytest.mark.parametrize("key", ["radius", "center.x"])
+def test04_matches_mitsubas_direct_projective(key, direct_projective):
+    """The undistorted sdf_sphere's whole derivative (here all of it at the shadow edge)
+    against Mitsuba's projective-sampling ``direct_projective`` on a native sphere of the
+    same size and place: within 5%, both in forward mode at the same spp."""
+    theirs = direct_projective[key]
     ours = image_derivatives.forward(scene(True), "s.radius" if key == "radius" else "s.center",
                                      WEIGHTS, SEED, spp=64)
     print(f"{key}: direct_projective {theirs:.1f}, sdf_path warp {ours:.1f}")
