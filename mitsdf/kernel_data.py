@@ -10,6 +10,7 @@ again compiles nothing either.
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
 
 def opaque_values(spec):
@@ -24,6 +25,26 @@ def opaque_values(spec):
             value = dr.opaque(kind, value)
         out[name] = value
     return out
+
+
+def from_numpy(kind, *columns):
+    """``kind(*columns)`` from 1-D NumPy arrays (one per component), each copied into memory
+    aligned to 64 bytes. Dr.Jit's LLVM backend reads NumPy memory where it lies and compiles
+    its loads aligned or not by the address, so the same code made one of two kernels as the
+    allocator placed the array (a re-run of the test suite compiled about 400 kernels anew)."""
+    out = []
+    for c in columns:
+        c = np.asarray(c, _DTYPES[dr.type_v(kind)])
+        raw = np.empty(c.nbytes + 64, np.uint8)
+        skip = -raw.ctypes.data % 64
+        copy = raw[skip:skip + c.nbytes].view(c.dtype)
+        copy[...] = c.ravel()
+        out.append(copy)
+    return kind(*out)
+
+
+_DTYPES = {dr.VarType.Float32: np.float32, dr.VarType.Float64: np.float64,
+           dr.VarType.UInt32: np.uint32, dr.VarType.Int32: np.int32, dr.VarType.Bool: np.bool_}
 
 
 def gather(kind, values, index, active=True):

@@ -68,6 +68,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from mitsdf import kernel_data
+
 # The common SDF parameters (plugins/sdf_shape.py's COMMON) and what the carrier mesh traverses.
 RESERVED = ("center", "to_world", "bsdf", "distort_alpha", "distort_beta", "distort_axes",
             "remap_gamma", "remap_delta", "remap_epsilon", "flip_normals", "face_normals",
@@ -249,7 +251,7 @@ def _declared_lipschitz(name, fn, lipschitz, values):
 def _evaluate(name, fn, params, pts):
     """fn at the points ``pts`` (N, 3) with its gradients: (f, grad) as NumPy, after the
     checks of what it returns."""
-    q = mi.Vector3f(*[mi.Float(pts[:, i].astype(np.float32)) for i in range(3)])
+    q = kernel_data.from_numpy(mi.Vector3f, *pts.T)
     with dr.resume_grad():
         dr.enable_grad(q)
         try:

@@ -9,6 +9,7 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf.tracer import TracerSettings
+from mitsdf_studies.rays import to_mi_ray
 from mitsdf_studies.timing import render, timed, timed_together
 from mitsdf_studies.workloads import load_showcase, showcase_xml
 
@@ -78,8 +79,7 @@ def sphere_breakdown(res, runs):
     # The march alone (a preliminary intersection of the primary rays), its steps, and a
     # peak: a loop of dependent FMAs over as many lanes, in the same backend.
     o, d = none.rays
-    ray = mi.Ray3f(mi.Point3f(*[mi.Float(o[:, i].astype("float32")) for i in range(3)]),
-                   mi.Vector3f(*[mi.Float(d[:, i].astype("float32")) for i in range(3)]))
+    ray = to_mi_ray(o, d)
     import mitsdf
     from mitsdf.query import intersect_with_stats
     traced = TracerSettings(closed_form=False, newton_steps=0)

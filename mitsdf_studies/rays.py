@@ -7,12 +7,12 @@ import mitsuba as mi
 import numpy as np
 
 import mitsdf
+from mitsdf import kernel_data
 from mitsdf.query import intersect_with_stats
 
 
 def to_mi_ray(o, d):
-    return mi.Ray3f(mi.Point3f(*[o[:, i].astype(np.float32) for i in range(3)]),
-                    mi.Vector3f(*[d[:, i].astype(np.float32) for i in range(3)]))
+    return mi.Ray3f(kernel_data.from_numpy(mi.Point3f, *o.T), kernel_data.from_numpy(mi.Vector3f, *d.T))
 
 
 def _arrays(si, *more):

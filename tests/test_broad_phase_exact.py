@@ -15,6 +15,7 @@ import pytest
 import mitsdf
 from mitsdf import query
 from mitsdf_studies.reference import box_t, rays_at, sdf_box64, sphere_clear, sphere_t
+from mitsdf_studies.rays import to_mi_ray
 
 
 def load(spheres=(), boxes=()):
@@ -45,7 +46,7 @@ def reference(o, d, spheres=(), boxes=()):
 
 
 def to_ray(o, d, maxt=None):
-    ray = mi.Ray3f(mi.Point3f(*o.T.astype(np.float32)), mi.Vector3f(*d.T.astype(np.float32)))
+    ray = to_mi_ray(o, d)
     if maxt is not None:
         ray.maxt = maxt
     return ray

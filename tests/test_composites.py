@@ -12,7 +12,7 @@ import pytest
 
 import mitsdf
 from hit_derivatives import dt_ad_and_fd
-from mitsdf import query
+from mitsdf import kernel_data, query
 from mitsdf.dispatch import SceneCalls
 from mitsdf.shape_table import ShapeTable
 from mitsdf_studies import reference as ref
@@ -178,7 +178,7 @@ def test04_nearest_child_materials_render_under_both_integrators(integrator):
 def test05_derivatives_in_the_smoothness_and_a_childs_parameter(key):
     scene = scene_of(two_colour_union(smoothness=0.25))
     u, v = np.meshgrid(np.linspace(-0.4, 0.9, 28), np.linspace(-0.5, 0.5, 18))
-    ray = mi.Ray3f(mi.Point3f(u.ravel(), v.ravel(), np.full(u.size, -4.0)),
+    ray = mi.Ray3f(kernel_data.from_numpy(mi.Point3f, u.ravel(), v.ravel(), np.full(u.size, -4.0)),
                    dr.normalize(mi.Vector3f(0.05, -0.03, 1.0)))
     ad, fd, ok = dt_ad_and_fd(scene, key, ray, vector_axis=0 if key.endswith("center") else None)
     sig = ok & (np.abs(fd) > 1e-2)

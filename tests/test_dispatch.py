@@ -50,16 +50,17 @@ def _interactions(scene, n=64, seed=3):
     miss = np.arange(n) % 4 == 3
     si = dr.zeros(mi.SurfaceInteraction3f, n)
     si.shape = dr.gather(mi.ShapePtr, mi.ShapePtr(shapes), mi.UInt32(pick), mi.Bool(~miss))
-    si.t = mi.Float(np.where(miss, np.inf, rng.uniform(1, 5, n)))
-    si.p = mi.Point3f(*rng.normal(size=(3, n)))
-    n_world = dr.normalize(mi.Vector3f(*rng.normal(size=(3, n))))
+    si.t = kernel_data.from_numpy(mi.Float, np.where(miss, np.inf, rng.uniform(1, 5, n)))
+    si.p = kernel_data.from_numpy(mi.Point3f, *rng.normal(size=(3, n)))
+    n_world = dr.normalize(kernel_data.from_numpy(mi.Vector3f, *rng.normal(size=(3, n))))
     si.n = n_world
     si.sh_frame = mi.Frame3f(n_world)
-    si.uv = mi.Point2f(*rng.uniform(size=(2, n)))
+    si.uv = kernel_data.from_numpy(mi.Point2f, *rng.uniform(size=(2, n)))
     wi = rng.normal(size=(3, n))
     wi[2] = np.abs(wi[2])
-    si.wi = dr.normalize(mi.Vector3f(*wi))
-    return si, mi.Vector3f(dr.normalize(mi.Vector3f(*np.abs(rng.normal(size=(3, n))))))
+    si.wi = dr.normalize(kernel_data.from_numpy(mi.Vector3f, *wi))
+    wo = kernel_data.from_numpy(mi.Vector3f, *np.abs(rng.normal(size=(3, n))))
+    return si, mi.Vector3f(dr.normalize(wo))
 
 
 def _same(a, b):
@@ -89,8 +90,8 @@ def test01_bsdf_methods_match_mitsuba(n_bsdfs):
     ours, theirs = calls.bsdf(si), si.bsdf()
     assert isinstance(ours, dispatch.SceneBSDF)
     ctx = mi.BSDFContext()
-    active = mi.Bool(np.arange(dr.width(si)) % 5 != 1)
-    u1, u2 = mi.Float(np.linspace(0.01, 0.99, dr.width(si))), mi.Point2f(0.3, 0.7)
+    active = kernel_data.from_numpy(mi.Bool, np.arange(dr.width(si)) % 5 != 1)
+    u1, u2 = kernel_data.from_numpy(mi.Float, np.linspace(0.01, 0.99, dr.width(si))), mi.Point2f(0.3, 0.7)
     _same(ours.eval(ctx, si, wo, active), theirs.eval(ctx, si, wo, active))
     _same(ours.eval_pdf(ctx, si, wo), theirs.eval_pdf(ctx, si, wo))
     _same(ours.pdf(ctx, si, wo, active=active), theirs.pdf(ctx, si, wo, active))
@@ -104,7 +105,7 @@ def test02_emitter_and_direction_sample_match_mitsuba(environment):
     scene = _scene(3, environment)
     si, _ = _interactions(scene)
     calls = dispatch.SceneCalls(scene)
-    active = mi.Bool(np.arange(dr.width(si)) % 3 != 0)
+    active = kernel_data.from_numpy(mi.Bool, np.arange(dr.width(si)) % 3 != 0)
     as_ids = lambda p: dr.reinterpret_array(mi.UInt32, p)   # noqa: E731
     _same(as_ids(calls.emitter(si, active)), as_ids(si.emitter(scene, active)))
     assert dr.any(calls.emitter(si) != None)   # noqa: E711 (the lamp is met)
@@ -216,11 +217,13 @@ def test04_surface_interaction_matches_mitsuba(count, flags, monkeypatch):
     scene = _natives(count)
     rng = np.random.default_rng(7)
     n = 4000
-    o = mi.Point3f(*rng.uniform(-count - 1, count + 1, (3, n))) + mi.Point3f(0, 0, 6)
-    target = mi.Point3f(rng.uniform(-count - 1, count + 1, n), *rng.uniform(-1, 1, (2, n)))
+    o = kernel_data.from_numpy(mi.Point3f, *rng.uniform(-count - 1, count + 1, (3, n))) + \
+        mi.Point3f(0, 0, 6)
+    target = kernel_data.from_numpy(mi.Point3f, rng.uniform(-count - 1, count + 1, n),
+                                    *rng.uniform(-1, 1, (2, n)))
     ray = mi.Ray3f(o, dr.normalize(target - o))
     pi = scene.ray_intersect_preliminary(ray)
-    active = mi.Bool(np.arange(n) % 7 != 0)
+    active = kernel_data.from_numpy(mi.Bool, np.arange(n) % 7 != 0)
     ours = dispatch.SceneCalls(scene).surface_interaction(pi, ray, flags, active)
     theirs = pi.compute_surface_interaction(ray, flags, active)
     hit = np.array(theirs.is_valid())

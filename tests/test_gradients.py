@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import mitsdf
-from mitsdf import query
+from mitsdf import kernel_data, query
 
 T = mi.ScalarTransform4f
 
@@ -254,7 +254,7 @@ def test08_ray_level_finite_differences(shape, key):
     name = "s." + key.partition(".")[0]
     base = type(params[name])(params[name])
     u, v = np.meshgrid(np.linspace(-0.7, 0.7, 24), np.linspace(-0.7, 0.7, 24))
-    ray = mi.Ray3f(mi.Point3f(u.ravel(), v.ravel(), np.full(u.size, -4.0)),
+    ray = mi.Ray3f(kernel_data.from_numpy(mi.Point3f, u.ravel(), v.ravel(), np.full(u.size, -4.0)),
                    dr.normalize(mi.Vector3f(0.1, -0.05, 1.0)))
 
     def at(x):

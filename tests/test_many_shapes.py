@@ -12,6 +12,7 @@ import pytest
 import mitsdf
 from mitsdf import dispatch, query
 from mitsdf_studies.reference import box_t, rays_at, sphere_clear, sphere_t
+from mitsdf_studies.rays import to_mi_ray
 
 T = mi.ScalarTransform4f
 
@@ -42,7 +43,7 @@ def mixed_scene(rng, n):
 
 
 def to_ray(o, d, maxt=None):
-    ray = mi.Ray3f(mi.Point3f(*o.T.astype(np.float32)), mi.Vector3f(*d.T.astype(np.float32)))
+    ray = to_mi_ray(o, d)
     if maxt is not None:
         ray.maxt = maxt
     return ray

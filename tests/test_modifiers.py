@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import mitsdf
+from mitsdf import kernel_data
 from hit_derivatives import dt_ad_and_fd
 from mitsdf_studies import reference as ref
 import sdf64
@@ -122,7 +123,7 @@ def test03_twist_and_bend_factors_bound_the_gradient_everywhere_a_march_can_eval
         lo = np.array(rec.values["shadow_lo"]).ravel() if "shadow_lo" in rec.values else None
         hi = np.array(rec.values["shadow_hi"]).ravel()
         q = lo + (hi - lo) * rng.uniform(size=(20000, 3))
-        x = mi.Vector3f(*[mi.Float(q[:, i].astype(np.float32)) for i in range(3)])
+        x = kernel_data.from_numpy(mi.Vector3f, *q.T)
         dr.enable_grad(x)
         f = rec.local_distance(x)
         dr.backward_from(f)
@@ -206,7 +207,7 @@ def test06_modifier_values_are_traversable_and_edits_follow():
 def test07_interior_derivatives_of_modifier_values_match_central_differences(key, shape):
     scene = scene_of(shape)
     u, v = np.meshgrid(np.linspace(-0.7, 0.7, 24), np.linspace(-0.7, 0.7, 16))
-    ray = mi.Ray3f(mi.Point3f(u.ravel(), v.ravel(), np.full(u.size, -4.0)),
+    ray = mi.Ray3f(kernel_data.from_numpy(mi.Point3f, u.ravel(), v.ravel(), np.full(u.size, -4.0)),
                    dr.normalize(mi.Vector3f(0.1, -0.05, 1.0)))
     name = "s." + key
     vector = isinstance(mi.traverse(scene)[name], mi.Vector3f)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import mitsdf
+from mitsdf import kernel_data
 from mitsdf_studies import reference as ref
 from mitsdf_studies.rays import mitsdf_hits
 import sdf64
@@ -58,7 +59,7 @@ def test02_distances_are_exact(name):
     rec = mitsdf.sdf_shapes(mi.load_dict({"type": "scene", "s": shape}))[0].record
     rng = np.random.default_rng(8)
     q = rng.uniform(-1.2, 1.2, (4000, 3))
-    x = mi.Vector3f(*[mi.Float(q[:, i].astype(np.float32)) for i in range(3)])
+    x = kernel_data.from_numpy(mi.Vector3f, *q.T)
     dr.enable_grad(x)
     f = rec.local_distance(x)
     dr.backward_from(f)
@@ -93,7 +94,7 @@ def test04_the_gradient_on_a_flat_cap_is_its_normal(name):
     rho, phi = rng.uniform(0.0, 0.14, n), rng.uniform(0, 2 * np.pi, n)
     side = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
     q = np.stack([rho * np.cos(phi), side * 0.6, rho * np.sin(phi)], 1).astype(np.float32)
-    x = mi.Vector3f(*[mi.Float(q[:, i]) for i in range(3)])
+    x = kernel_data.from_numpy(mi.Vector3f, *q.T)
     dr.enable_grad(x)
     f = rec.local_distance(x)
     dr.backward_from(f)

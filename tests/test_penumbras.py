@@ -15,6 +15,7 @@ import pytest
 
 import mitsdf
 from mitsdf_studies.reference import rays_at
+from mitsdf_studies.rays import to_mi_ray
 
 K = 8.0
 N = 4000
@@ -56,7 +57,7 @@ def shadow_rays(rng, r, k=K):
 
 
 def mitsdf_factor(scene, o, d, maxt, k=K, **settings):
-    ray = mi.Ray3f(mi.Point3f(*o.T.astype(np.float32)), mi.Vector3f(*d.T.astype(np.float32)))
+    ray = to_mi_ray(o, d)
     ray.maxt = mi.Float(maxt)
     return np.array(mitsdf.soft_shadow(scene, ray, k, 4096, **settings))
 

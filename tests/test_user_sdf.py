@@ -16,7 +16,7 @@ import pytest
 
 import mitsdf
 from hit_derivatives import dt_ad_and_fd
-from mitsdf import query
+from mitsdf import kernel_data, query
 from mitsdf.shape_table import ShapeTable
 from mitsdf_studies import reference as ref
 from mitsdf_studies.rays import mitsdf_hits
@@ -99,7 +99,7 @@ def test02_interior_derivatives_of_its_parameters_match_finite_differences(key):
     name = "s." + name
     assert params.flags(name) & mi.ParamFlags.NonDifferentiable.value == 0
     u, v = np.meshgrid(np.linspace(-0.9, 0.9, 24), np.linspace(-0.6, 0.6, 16))
-    ray = mi.Ray3f(mi.Point3f(u.ravel(), v.ravel(), np.full(u.size, -4.0)),
+    ray = mi.Ray3f(kernel_data.from_numpy(mi.Point3f, u.ravel(), v.ravel(), np.full(u.size, -4.0)),
                    dr.normalize(mi.Vector3f(0.1, -0.05, 1.0)))
     ad, fd, ok = dt_ad_and_fd(scene, name, ray, vector_axis=0 if part else None)
     assert ok.sum() > 100

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import mitsdf
-from mitsdf import shape_trace
+from mitsdf import kernel_data, shape_trace
 from mitsdf.plugins.sdf_sphere import SDFSphere
+from mitsdf_studies.rays import to_mi_ray
 from montecarlo import assert_equal_within_noise, compare, renders, T_MAX
 
 T = mi.ScalarTransform4f
@@ -29,7 +30,7 @@ def rays_at(target, spread, rng, n=N_RAYS, dist=6.0):
     aim = target + spread * rng.uniform(-1, 1, size=(n, 3))
     d = aim - o
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    return mi.Ray3f(mi.Point3f(*o.T.astype(np.float32)), mi.Vector3f(*d.T.astype(np.float32)))
+    return to_mi_ray(o, d)
 
 
 def fields(si):
@@ -131,7 +132,7 @@ SHAPES = {
 
 
 def uv_at(record, p):
-    uv, _, _ = shape_trace.surface_uv(record, mi.Point3f(*np.asarray(p, np.float32).T))
+    uv, _, _ = shape_trace.surface_uv(record, kernel_data.from_numpy(mi.Point3f, *np.asarray(p).T))
     return a(uv)
 
 
