@@ -46,8 +46,10 @@ INLINE_MAX = 3
 SWITCH_MAX = 16
 # Native interactions: Mitsuba's call where at most this many shapes outside the scene live
 # (and no more than the scene's natives). Off (-1) by default: Mitsuba's call traces every
-# shape alive, so its kernels change with what else the process holds (the test suite
-# compiled 300-500 new kernels on each run with 32); 32 is the setting measured above.
+# shape alive, so its kernels change with what else the process holds; 32 is the setting
+# measured above. (The test suite compiled 300-500 new kernels on each run with 32, and
+# about 400 with it off: most of that was NumPy memory's alignment, see
+# ``kernel_data.from_numpy``; what Mitsuba's call adds alone is not measured.)
 OTHERS_MAX = -1
 
 # The BSDF methods mitsdf's integrators call, with the number of arguments before ``active``.

@@ -98,7 +98,8 @@ def missed(r):
         notes.append(f"- Under `sdf_phong`'s default soft shadows the SDF sphere takes "
                      f"x{soft['value']:.2f} the analytic one. Its penumbra is in closed form "
                      "(`mitsdf.penumbras`: the exact minimum of k h / t along the shadow ray, "
-                     f"one float64 evaluation) and costs {shadow:.1f} ms at {sb['res']}^2, where "
+                     "one float32 evaluation, only in packets holding a lit lane) and costs "
+                     f"{shadow:.1f} ms at {sb['res']}^2, where "
                      f"a native shape casts a hard shadow, one ray test ({native:.1f} ms); the "
                      "closed-form hit itself is at x{0:.2f}.".format(
                          t["sphere time / analytic"]["value"]))
@@ -183,7 +184,7 @@ def write_report(r, out):
                      ("analytic_soft", "Mitsuba analytic `sphere`, `shadows` soft (a native "
                                        "shape's shadow is one ray test)"),
                      ("sdf_soft", "mitsdf `sdf_sphere`, `shadows` soft (sdf_phong's default: "
-                                  "a penumbra march; RMSE against the analytic soft row)"),
+                                  "a closed-form penumbra; RMSE against the analytic soft row)"),
                      ("grid64", "Mitsuba `sdfgrid` 64^3"), ("grid128", "Mitsuba `sdfgrid` 128^3"),
                      ("numpy", "NumPy float32 sphere tracer")]:
         lines.append(f"| {label} | {p[k]['ms']:.1f} | {p[k]['ms'] / p['sdf']['ms']:.2f} | "
