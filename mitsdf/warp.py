@@ -396,6 +396,9 @@ def _primal_pass(integ, scene, sensor, seed, spp):
         L, valid, aovs, state_out = integ.sample(
             mode=dr.ADMode.Primal, scene=scene, sampler=sampler.clone(), ray=ray,
             depth=mi.UInt32(0), δL=None, state_in=None, active=mi.Bool(True))
+        # Stored once: every later kernel that reads them (the field's gathers, the splat,
+        # the AD traversals) would otherwise trace the primal march again.
+        dr.eval(ray, weight, pos, L, valid, aovs, state_out)
         with dr.resume_grad():
             u, det = reparameterise(scene, sensor, pos, ray.time, integ.settings)
             ray_att = _rays(sensor, u, ray.time)
