@@ -110,7 +110,7 @@ def native_scene():
 @pytest.fixture(scope="module")
 def direct_projective():
     """Mitsuba's ``direct_projective`` derivatives of the native scene, by key. They run in a
-    process of their own, both keys in one (its start and kernels shared): ``direct_projective``
+    process of their own, both keys in one (one interpreter start): ``direct_projective``
     leaves AD state behind that makes later forward-mode renders in the process fail
     ("forward-propagate derivatives across edge ... outside of the current dr.isolate_grad()
     scope"; after its reverse mode this also hits Mitsuba's own ``prb``)."""
@@ -125,6 +125,9 @@ def direct_projective():
     return {key: float(value) for key, value in re.findall(r"derivative (\S+) (\S+)", out.stdout)}
 
 
+# Both keys on one pytest-xdist worker: on two, each would run the module fixture's 60-second
+# subprocess.
+@pytest.mark.xdist_group("direct_projective")
 @pytest.mark.parametrize("key", ["radius", "center.x"])
 def test04_matches_mitsubas_direct_projective(key, direct_projective):
     """The undistorted sdf_sphere's whole derivative (here all of it at the shadow edge)
