@@ -26,7 +26,9 @@ on the grown box, so that V stays continuous where a ray leaves it), and its mot
 to the film through the camera Jacobian (finite differences of the sensor's rays: perspective
 and orthographic alike). V = sum w_k du_k / (W0 + sum w_k). At a silhouette the weights
 concentrate at the grazing point, where v is the silhouette's motion (a bias of order E / R
-relative, R the curvature radius; E the tracer setting ``warp_epsilon``). div V is taken by central differences of V in film space.
+relative, R the curvature radius; E the tracer setting ``warp_epsilon``). The field used is
+the mean of this construction at u +- h ex and u +- h ey (h = ``H_DIV`` pixels), and div V
+the central differences of the same four evaluations.
 
 Shadow edges (``first_bounce_terms``, integrators with ``EMITTER_WARP``). The emitter sample of the
 first bounce's next-event estimation (the surface the primary ray meets, SDF or native) has
@@ -56,7 +58,7 @@ sdf_path depth 2, 32x32: d/d distort_beta went from -4.4% to -0.5% of finite dif
 with it (``mitsdf_studies.distorted_derivatives``). Not handled: later bounces' edges, delta
 emitters (point, spot, directional: their shadow edges need a warp in the shading point, not
 in the sample), a textured emitter's radiance along d' (evaluated at d). Cost: two more
-fields of five rays per sample, and one attached intersection.
+fields of four rays per sample, and one attached intersection.
 
 Limits: the level-set motion is the silhouette's motion only where the surface is smooth: at
 sharp edges (sdf_box) the warp is biased (measured: -15% on a box's half extent); box-bounded
@@ -85,14 +87,15 @@ GROW = 1.5         # the box the points lie in: the bound's half extents times G
 DELTA = 1.0        # weight of the grazing term (grad f . d)^2 / |grad f|^2
 W0 = 1.0           # background weight: V tends to 0 far from every surface
 H_JAC = 1e-2       # film-space step (pixels) of the camera Jacobian
-H_DIV = 5e-2       # film-space step (pixels) of the divergence
-REFINE_FD = 1e-2   # step (of a cell) of the finite difference in the points' Newton steps
+H_DIV = 2e-2       # film-space step (pixels) of the field's four evaluations
+REFINE_FD = 0.1    # step (of a cell) of the finite differences in the points' Newton steps
 # The emitter sample's field (``first_bounce_terms``) must vanish at the edge of the emitter as seen
 # from the shading point (a discontinuity that does not move): its background weight is that
 # of a point K_EM * EPS_EM from the surface, so that V is a shadow edge's motion within a few
 # EPS_EM of its grazing point (a bias of 1 / K_EM^3 at most) and tends to 0 beyond.
 K_EM = 4.0
-H_EM = 3e-4        # step (radians, in the sphere of directions) of its divergence
+STORE_MAX = 1 << 27  # the most values (4 per point: ray, t, w k) the field stores (512 MiB)
+H_EM = 3e-4        # step (radians, in the sphere of directions) of its four evaluations
 
 
 def check(plugin, sensor):
@@ -126,9 +129,9 @@ def _perp(v, d):
 
 
 def _refined(record, o, d, t, cell, steps):
-    """The points t moved by ``steps`` Newton steps on (grad f . d)(t) = 0 towards the closest
-    approach to the surface within their own cells [t - cell/2, t + cell/2] (local ray o + t
-    d; only towards minima of f, where the step's curvature is positive).
+    """The points t moved by ``steps`` Newton steps on f'(t) = 0 towards the closest approach
+    to the surface within their own cells [t - cell/2, t + cell/2] (f the distance along the
+    local ray o + t d; only towards minima, where the step's curvature is positive).
 
     Why: the weights peak at a silhouette's grazing point within a width of order
     sqrt(eps) / curvature, far narrower than a cell of a distorted shape's box (measured:
@@ -136,87 +139,125 @@ def _refined(record, o, d, t, cell, steps):
     level sets' velocities are those of other parts of the surface: d/d distort_beta was 7.7%
     below finite differences with 48 points (flat-shaded, 32^2), and more points converged
     slowly (1.8% at 192). Moved to the closest approach, 16 points gave 0.1%. The clip keeps
-    each point in its cell, so V stays continuous as a grazing point crosses cells."""
+    each point in its cell, so V stays continuous as a grazing point crosses cells. f' and
+    f'' are central differences of three distances along the ray (step REFINE_FD of a cell):
+    a third of the cost of the two gradients a step on grad f . d took, with the same points
+    to about REFINE_FD^2 of a cell."""
     lo, hi = t - 0.5 * cell, t + 0.5 * cell
     h = REFINE_FD * dr.maximum(cell, 1e-6)
     for _ in range(steps):
-        phi = dr.dot(local_gradient(record, dr.fma(d, t, o)), d)
-        dphi = (dr.dot(local_gradient(record, dr.fma(d, t + h, o)), d) - phi) / h
-        step = dr.select(dphi > 0, -phi / dr.maximum(dphi, 1e-20), 0.0)
+        fm, f0, fp = (record.local_distance(dr.fma(d, t + s, o)) for s in (-h, 0.0, h))
+        dphi = (fp - 2.0 * f0 + fm) / dr.square(h)
+        step = dr.select(dphi > 0, -0.5 * h * (fp - fm) / dr.maximum(dr.square(h) * dphi, 1e-30),
+                         0.0)
         t = dr.clip(t + step, lo, hi)
     return t
 
 
+def _local_box(record, o, dw):
+    """The rays o + t dw in the record's local frame, and the centre and half extents of its
+    grown box."""
+    v = record.values
+    lo, hi = record.bound[1], record.bound[2]
+    return (v["to_local"] @ o - v["center"], v["to_local"] @ dw, 0.5 * (lo + hi),
+            0.5 * GROW * (hi - lo))
+
+
+def _box_span(record, o, dw, maxt):
+    """[t0, t1] of the rays o + t dw (0 <= t <= maxt) inside the record's grown box (empty:
+    t1 <= t0)."""
+    o_l, d_l, mid, half = _local_box(record, o, dw)
+    t0, t1 = bounds.clip_box(o_l, d_l, mid - half, mid + half)
+    return dr.maximum(t0, 0.0), dr.minimum(t1, maxt)
+
+
 def _field(pairs, ray, jo, jd, points, eps, moving=None, w0=W0, refine=0):
     """V at the rays ``ray`` (detached; points o + t d, 0 <= t <= maxt, d not necessarily
-    normalised), with Jacobian columns jo, jd (d origin / du, d d / du): the ``points`` points
-    of each ray in one wide array (ray-major), summed per ray. ``moving``: (o, d) attached
-    (primal those of ``ray``) where the ray itself moves with the parameters at fixed u (a
-    shadow ray from an attached point to an attached emitter sample): the velocity is then the
-    level set's relative to the ray's point. ``eps``, ``w0``: the weights' regulariser and
-    background weight."""
+    normalised), with Jacobian columns jo, jd (d origin / du, d d / du), summed over the
+    ``points`` points of each ray and shape. ``moving``: (o, d) attached (primal those of
+    ``ray``) where the ray itself moves with the parameters at fixed u (a shadow ray from an
+    attached point to an attached emitter sample): the velocity is then the level set's
+    relative to the ray's point. ``eps``, ``w0``: the weights' regulariser and background
+    weight. V's primal value is 0.
+
+    Two phases. The detached one (the points, their weights w and the film displacement k
+    per unit of the level set's derivative, and the sum of the weights per ray) is evaluated
+    once and stored, for the points of the rays through each shape's grown box only (a
+    compressed list); the attached one evaluates one distance per point, whose derivative
+    times w k is summed per ray. Why: the derivative traversals (forward and reverse) and
+    the primal each read the field; kept symbolic, each re-ran the points' Newton steps and
+    gradients (measured: two kernels of 85 ms each at 16 points, 48^2, 16 spp)."""
     m = dr.width(ray.o)
-    j = dr.arange(mi.UInt32, m * points)
-    r = j // points
-    frac = (mi.Float(j % points) + 0.5) / points
-    o, dw = _gather(ray.o, r), _gather(ray.d, r)
-    if moving is not None:
-        o_att, dw_att = _gather(moving[0], r), _gather(moving[1], r)
-    maxt = dr.gather(mi.Float, ray.maxt, r) if dr.width(ray.maxt) > 1 else mi.Float(ray.maxt)
-    d = dr.normalize(dw)
-    jo = tuple(_gather(c, r) for c in jo)
-    jd = tuple(_gather(c, r) for c in jd)
-    num = mi.Vector2f(0.0)
-    den = mi.Float(w0)
-    for record, arecord in pairs:
-        v = record.values
-        o_l = v["to_local"] @ o - v["center"]
-        d_l = v["to_local"] @ dw
-        lo, hi = record.bound[1], record.bound[2]
-        mid, half = 0.5 * (lo + hi), 0.5 * GROW * (hi - lo)
-        t0, t1 = bounds.clip_box(o_l, d_l, mid - half, mid + half)
-        t0, t1 = dr.maximum(t0, 0.0), dr.minimum(t1, maxt)
-        valid = t1 > t0
-        # Rays missing the box (t0, t1 maybe infinite): harmless finite points of weight 0.
-        t0, t1 = dr.select(valid, t0, 0.0), dr.select(valid, t1, 0.0)
-        t = _refined(record, o_l, d_l, t0 + frac * (t1 - t0), (t1 - t0) / points, refine)
-        q = dr.fma(d_l, t, o_l)
-        # The distance once per point: attached (for the level set's motion below); its
-        # primal is the detached record's value at the same point.
+    maxt = ray.maxt if dr.width(ray.maxt) > 1 else mi.Float(ray.maxt) + dr.zeros(mi.Float, m)
+    # Everything the points gather from, stored in one kernel (a gather from an unevaluated
+    # array evaluates that array alone).
+    dr.eval(ray.o, ray.d, maxt, jo, jd, moving)
+    with dr.suspend_grad():
+        spans = [_box_span(record, ray.o, ray.d, maxt) for record, _ in pairs]
+        dr.eval(spans)
+        den = dr.full(mi.Float, w0, m)
+        stored = []
+        for (record, arecord), (t0r, t1r) in zip(pairs, spans):
+            # Only the rays through the box; all of them while a frozen function records
+            # (a compressed width would be fixed into its replays).
+            ids = dr.arange(mi.UInt32, m) if dr.flag(dr.JitFlag.FreezingScope) else \
+                dr.compress(t1r > t0r)
+            if dr.width(ids) == 0:
+                continue
+            j = dr.arange(mi.UInt32, dr.width(ids) * points)
+            r = dr.gather(mi.UInt32, ids, j // points)
+            frac = (mi.Float(j % points) + 0.5) / points
+            o, dw = _gather(ray.o, r), _gather(ray.d, r)
+            d = dr.normalize(dw)
+            t0, t1 = dr.gather(mi.Float, t0r, r), dr.gather(mi.Float, t1r, r)
+            # Rays missing the box (frozen: t0, t1 maybe infinite): finite points, weight 0.
+            valid = t1 > t0
+            t0, t1 = dr.select(valid, t0, 0.0), dr.select(valid, t1, 0.0)
+            o_l, d_l, mid, half = _local_box(record, o, dw)
+            t = _refined(record, o_l, d_l, t0 + frac * (t1 - t0), (t1 - t0) / points, refine)
+            q = dr.fma(d_l, t, o_l)
+            f = record.local_distance(q)
+            g = local_gradient(record, q)
+            gw = mi.Vector3f(record.values["to_world"] @ mi.Normal3f(g))   # world gradient
+            g2 = dr.maximum(dr.squared_norm(gw), 1e-12)
+            rq = (q - mid) / half
+            taper = dr.square(dr.maximum(1.0 - dr.square(rq.x), 0.0)) * \
+                dr.square(dr.maximum(1.0 - dr.square(rq.y), 0.0)) * \
+                dr.square(dr.maximum(1.0 - dr.square(rq.z), 0.0))
+            w = taper / dr.power(eps + dr.abs(f) + DELTA * dr.square(dr.dot(gw, d)) / g2, 3)
+            w = dr.select(valid, w, 0.0)
+            # The film (or sample space) displacement du with (jo + t jd) du = vel,
+            # perpendicular to the ray, for the level set's motion vel = -df gw / g2 per
+            # unit df (df the derivative of the distance at the point).
+            a1 = _perp(_gather(jo[0], r) + t * _gather(jd[0], r), d)
+            a2 = _perp(_gather(jo[1], r) + t * _gather(jd[1], r), d)
+            b = _perp(-gw / g2, d)
+            m11, m12, m22 = dr.dot(a1, a1), dr.dot(a1, a2), dr.dot(a2, a2)
+            r1, r2 = dr.dot(a1, b), dr.dot(a2, b)
+            inv = dr.rcp(dr.maximum(m11 * m22 - m12 * m12, 1e-30))
+            wk = w * inv * mi.Vector2f(m22 * r1 - m12 * r2, m11 * r2 - m12 * r1)
+            dr.scatter_add(den, w, r)
+            stored.append((arecord, r, t, wk))
+        # Stored within a budget; beyond it, the attached phase's kernels evaluate the points
+        # again (slower, in no more memory than the rays).
+        if sum(dr.width(t) for _, _, t, _ in stored) * 4 <= STORE_MAX:
+            dr.eval(den, stored)
+        else:
+            dr.eval(den)
+    num = dr.zeros(mi.Vector2f, m)
+    for arecord, r, t, wk in stored:
+        o, dw = (ray.o, ray.d) if moving is None else moving
+        x = dr.fma(_gather(dw, r), t, _gather(o, r))
         av = arecord.values
-        x = dr.fma(dw, t, o) if moving is None else dr.fma(dw_att, t, o_att)
         fa = arecord.local_distance(av["to_local"] @ x - av["center"])
-        f = dr.detach(fa)
-        g = local_gradient(record, q)
-        gw = mi.Vector3f(v["to_world"] @ mi.Normal3f(g))     # world gradient
-        g2 = dr.maximum(dr.squared_norm(gw), 1e-12)
-        rq = (q - mid) / half
-        taper = dr.square(dr.maximum(1.0 - dr.square(rq.x), 0.0)) * \
-            dr.square(dr.maximum(1.0 - dr.square(rq.y), 0.0)) * \
-            dr.square(dr.maximum(1.0 - dr.square(rq.z), 0.0))
-        w = taper / dr.power(eps + dr.abs(f) + DELTA * dr.square(dr.dot(gw, d)) / g2, 3)
-        w = dr.select(valid, w, 0.0)
-        # The level set's motion at the world point x (relative to x's own where ``moving``):
-        # only its derivative.
-        vel = -(fa - dr.detach(fa)) * gw / g2
-        # Displacement du (film or sample space) with (jo + t jd) du = vel, perpendicular to
-        # the ray.
-        a1 = _perp(jo[0] + t * jd[0], d)
-        a2 = _perp(jo[1] + t * jd[1], d)
-        b = _perp(vel, d)
-        m11, m12, m22 = dr.dot(a1, a1), dr.dot(a1, a2), dr.dot(a2, a2)
-        r1, r2 = dr.dot(a1, b), dr.dot(a2, b)
-        inv = dr.rcp(dr.maximum(m11 * m22 - m12 * m12, 1e-30))
-        du = mi.Vector2f((m22 * r1 - m12 * r2) * inv, (m11 * r2 - m12 * r1) * inv)
-        wdu = w * dr.select(valid, du, 0.0)
-        num += mi.Vector2f(_sum_per_ray(wdu.x, r, m), _sum_per_ray(wdu.y, r, m))
-        den += _sum_per_ray(w, r, m)
-    return num / den
+        # Only fa's derivative: a primal of literal zeros, so that no primal scatter runs.
+        dr.scatter_add(num, wk * dr.replace_grad(dr.zeros(mi.Float, dr.width(t)), fa), r)
+    # Its primal is 0 whatever den is: so the primal image does not wait for the field.
+    return dr.replace_grad(dr.zeros(mi.Vector2f, m), num / den)
 
 
 def _sum_per_ray(value, r, m):
-    """Sum of the points of each ray: a scatter-add inside the kernel (the wide array of points
-    is never stored)."""
+    """Sum of the points of each ray: a scatter-add."""
     out = dr.zeros(mi.Float, m)
     dr.scatter_add(out, value, r)
     return out
@@ -236,33 +277,42 @@ def reparameterise(scene, sensor, pos, time, settings):
         ry = _rays(sensor, pos + mi.Vector2f(0.0, H_JAC), time)
     jo = ((rx.o - r0.o) / H_JAC, (ry.o - r0.o) / H_JAC)
     jd = ((rx.d - r0.d) / H_JAC, (ry.d - r0.d) / H_JAC)
-    # Five evaluations in one wide array: u, u +- h ex, u +- h ey (the Jacobian of u for all:
+    dr.eval(jo, jd)   # gathered below: stored in one kernel
+    # The four evaluations u +- h ex, u +- h ey in one wide array (the Jacobian of u for all:
     # it varies slowly).
     n = dr.width(pos)
-    offsets = ((0.0, 0.0), (H_DIV, 0.0), (-H_DIV, 0.0), (0.0, H_DIV), (0.0, -H_DIV))
-    idx = dr.arange(mi.UInt32, 5 * n) % n
-    which = dr.arange(mi.UInt32, 5 * n) // n
-    ox = mi.Float(0.0)
-    oy = mi.Float(0.0)
-    for i, (a, b) in enumerate(offsets):
-        ox = dr.select(which == i, a, ox)
-        oy = dr.select(which == i, b, oy)
+    idx, offset = _stencil(n, H_DIV)
     with dr.suspend_grad():
-        u5 = _gather(pos, idx) + mi.Vector2f(ox, oy)
-        ray5 = _rays(sensor, u5, dr.gather(mi.Float, mi.Float(time), idx)
+        u4 = _gather(pos, idx) + offset
+        ray4 = _rays(sensor, u4, dr.gather(mi.Float, mi.Float(time), idx)
                      if dr.width(time) > 1 else time)
-    jo5 = tuple(_gather(j, idx) for j in jo)
-    jd5 = tuple(_gather(j, idx) for j in jd)
-    ray5 = mi.Ray3f(dr.detach(ray5.o), dr.detach(ray5.d))
-    V5 = _field(pairs, ray5, jo5, jd5, settings.warp_points, settings.warp_epsilon,
+    jo4 = tuple(_gather(j, idx) for j in jo)
+    jd4 = tuple(_gather(j, idx) for j in jd)
+    ray4 = mi.Ray3f(dr.detach(ray4.o), dr.detach(ray4.d))
+    V4 = _field(pairs, ray4, jo4, jd4, settings.warp_points, settings.warp_epsilon,
                 refine=settings.warp_refine)
-
-    def part(i):
-        return _gather(V5, dr.arange(mi.UInt32, n) + i * n)
-
-    V = part(0)
-    div = ((part(1).x - part(2).x) + (part(3).y - part(4).y)) / (2.0 * H_DIV)
+    V, div = _mean_and_divergence(V4, n, H_DIV)
     return pos + V, 1.0 + div
+
+
+def _stencil(n, h):
+    """The evaluations of n samples at +-h along each axis in one wide array (offset-major:
+    i n + s for offset i of sample s): each one's sample and offset."""
+    k = dr.arange(mi.UInt32, 4 * n)
+    which = k // n
+    a = dr.select(which == 0, h, dr.select(which == 1, -h, 0.0))
+    b = dr.select(which == 2, h, dr.select(which == 3, -h, 0.0))
+    return k % n, mi.Vector2f(a, b)
+
+
+def _mean_and_divergence(V4, n, h):
+    """The field used, the mean of the four evaluations of ``_stencil``, and its divergence by
+    their central differences. Why the mean rather than a fifth evaluation at the sample:
+    both it and the differences are within O(h^2) of the field at the sample and its
+    divergence, so the Jacobian stays that of the field used to the same order as with five,
+    at four fifths of the cost (the field is most of the warp's)."""
+    p = [_gather(V4, dr.arange(mi.UInt32, n) + i * n) for i in range(4)]
+    return 0.25 * (p[0] + p[1] + p[2] + p[3]), ((p[0].x - p[1].x) + (p[2].y - p[3].y)) / (2.0 * h)
 
 
 def _sdf_pairs(scene):
@@ -281,31 +331,21 @@ def _direction_warp(integ, pairs, si, si_att, d, dist, infinite, moving_d=None):
     replay's spawned rays are detached). Call with gradients resumed."""
     e1, e2 = mi.coordinate_system(d)
     n = dr.width(d)
-    idx = dr.arange(mi.UInt32, 5 * n) % n
-    which = dr.arange(mi.UInt32, 5 * n) // n
-    a, b = mi.Float(0.0), mi.Float(0.0)
-    for i, (x, y) in enumerate(((H_EM, 0.0), (-H_EM, 0.0), (0.0, H_EM), (0.0, -H_EM))):
-        a = dr.select(which == i + 1, x, a)
-        b = dr.select(which == i + 1, y, b)
-    e1_5, e2_5 = _gather(e1, idx), _gather(e2, idx)
-    d5 = dr.normalize(_gather(dr.detach(d), idx) + a * e1_5 + b * e2_5)
-    o5 = _gather(dr.detach(si.p), idx)
-    dist5 = dr.gather(mi.Float, dist, idx)
-    inf5 = dr.gather(mi.Bool, infinite, idx)
-    ray5 = mi.Ray3f(o5, d5)
-    ray5.maxt = dr.select(inf5, dr.largest(mi.Float), dist5)
+    idx, offset = _stencil(n, H_EM)
+    e1_4, e2_4 = _gather(e1, idx), _gather(e2, idx)
+    d4 = dr.normalize(_gather(dr.detach(d), idx) + offset.x * e1_4 + offset.y * e2_4)
+    o4 = _gather(dr.detach(si.p), idx)
+    dist4 = dr.gather(mi.Float, dist, idx)
+    inf4 = dr.gather(mi.Bool, infinite, idx)
+    ray4 = mi.Ray3f(o4, d4)
+    ray4.maxt = dr.select(inf4, dr.largest(mi.Float), dist4)
     o_att = _gather(si_att.p, idx)
     zero = mi.Vector3f(0.0)
     eps = integ.settings.warp_shadow_epsilon
-    moving = None if moving_d is None else (o_att, moving_d(o_att, o5, d5, dist5, inf5))
-    V5 = _field(pairs, ray5, (zero, zero), (e1_5, e2_5), integ.settings.warp_points, eps,
+    moving = None if moving_d is None else (o_att, moving_d(o_att, o4, d4, dist4, inf4))
+    V4 = _field(pairs, ray4, (zero, zero), (e1_4, e2_4), integ.settings.warp_points, eps,
                 moving, 1.0 / (K_EM * eps) ** 3, integ.settings.warp_refine)
-
-    def part(i):
-        return _gather(V5, dr.arange(mi.UInt32, n) + i * n)
-
-    V = part(0)
-    div = ((part(1).x - part(2).x) + (part(3).y - part(4).y)) / (2.0 * H_EM)
+    V, div = _mean_and_divergence(V4, n, H_EM)
     return V.x * e1 + V.y * e2, 1.0 + div
 
 
