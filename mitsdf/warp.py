@@ -21,8 +21,9 @@ level set
 of shape i moves with velocity v_k = -(d f / d theta) grad f / |grad f|^2 (f evaluated with
 the attached record at the detached point, grad f detached). Each point is weighted by
 w_k = s(x_k) / (E + |f| + DELTA
-(grad f . d)^2 / |grad f|^2)^3, large where the ray grazes the surface (s a taper that vanishes
-on the grown box, so that V stays continuous where a ray leaves it), and its motion is mapped
+(grad f . d)^2 / |grad f|^2)^3, large where the ray grazes the surface (s 1 in the bound and
+falling to 0 on the grown box, ``_taper``, so that V stays continuous where a ray leaves it),
+and its motion is mapped
 to the film through the camera Jacobian (finite differences of the sensor's rays: perspective
 and orthographic alike). V = sum w_k du_k / (W0 + sum w_k). At a silhouette the weights
 concentrate at the grazing point, where v is the silhouette's motion (a bias of order E / R
@@ -68,7 +69,10 @@ hidden silhouette lies close to a visible one); pinhole sensors (no aperture); a
 filter other than ``box``. Forward and reverse mode. Cost and error against the settings:
 ``docs/bench``, "Warp".
 The points of all rays are one wide array, summed per ray by a scatter-add: the kernel holds
-one distance and gradient evaluation per shape, not P.
+one distance and gradient evaluation per shape, not P. Its detached part (the points, their
+weights, the film displacement per unit derivative, the weight sums) is evaluated once and
+stored for the rays through each shape's grown box; the attached part is one distance per
+point, so that the gradient pass does not trace the points again.
 """
 
 import drjit as dr
@@ -81,9 +85,9 @@ from mitsdf.shape_record import attached
 from mitsdf.shape_trace import local_gradient
 
 # The quadrature points per ray and shape and the regularisers EPS and EPS_EM are tracer
-# settings (``warp_points``, ``warp_epsilon``, ``warp_shadow_epsilon``; defaults 48, 1e-2,
+# settings (``warp_points``, ``warp_epsilon``, ``warp_shadow_epsilon``; defaults 16, 1e-2,
 # 3e-3); the constants below are the rest of the fields' design.
-GROW = 1.5         # the box the points lie in: the bound's half extents times GROW
+GROW = 1.1         # the box the points lie in: the bound's half extents times GROW
 DELTA = 1.0        # weight of the grazing term (grad f . d)^2 / |grad f|^2
 W0 = 1.0           # background weight: V tends to 0 far from every surface
 H_JAC = 1e-2       # film-space step (pixels) of the camera Jacobian
@@ -171,6 +175,18 @@ def _box_span(record, o, dw, maxt):
     return dr.maximum(t0, 0.0), dr.minimum(t1, maxt)
 
 
+def _taper(rq):
+    """The points' weight factor at rq (the grown box's local coordinates, |rq| <= 1 inside):
+    1 in the bound (|rq| <= 1 / GROW on every axis), falling to 0 at the grown box with a
+    continuous derivative, so that V is continuous where a ray leaves the box. Why not a
+    taper over the whole box: it lowered the weights at silhouettes against the background
+    weight (a sphere's outline on its bound by (1 - 1/GROW^2)^2)."""
+    c = 1.0 / GROW
+    a = dr.clip((dr.abs(rq) - c) / (1.0 - c), 0.0, 1.0)
+    s = dr.square(1.0 - dr.square(a))
+    return s.x * s.y * s.z
+
+
 def _field(pairs, ray, jo, jd, points, eps, moving=None, w0=W0, refine=0):
     """V at the rays ``ray`` (detached; points o + t d, 0 <= t <= maxt, d not necessarily
     normalised), with Jacobian columns jo, jd (d origin / du, d d / du), summed over the
@@ -221,9 +237,7 @@ def _field(pairs, ray, jo, jd, points, eps, moving=None, w0=W0, refine=0):
             gw = mi.Vector3f(record.values["to_world"] @ mi.Normal3f(g))   # world gradient
             g2 = dr.maximum(dr.squared_norm(gw), 1e-12)
             rq = (q - mid) / half
-            taper = dr.square(dr.maximum(1.0 - dr.square(rq.x), 0.0)) * \
-                dr.square(dr.maximum(1.0 - dr.square(rq.y), 0.0)) * \
-                dr.square(dr.maximum(1.0 - dr.square(rq.z), 0.0))
+            taper = _taper(rq)
             w = taper / dr.power(eps + dr.abs(f) + DELTA * dr.square(dr.dot(gw, d)) / g2, 3)
             w = dr.select(valid, w, 0.0)
             # The film (or sample space) displacement du with (jo + t jd) du = vel,

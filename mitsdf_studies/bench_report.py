@@ -114,22 +114,20 @@ def missed(r):
                        key=lambda row: row["forward_ms"] + row["reverse_ms"])
         floor = 0.5 * (cheapest["forward_ms"] + cheapest["reverse_ms"]) / base
         notes.append(
-            "- The warp: each sample evaluates its field at five film positions (the sample "
-            "and four neighbours, for the divergence), at each of its points along the ray a "
-            "distance and a gradient, and two more gradients for each point's Newton step: "
-            "at 16 points, 80 distances and 240 gradients per sample against the plain "
-            f"render's few, so the warp costs {cost} the plain gradient at its cheapest "
-            "setting within 2% (target <= 4). Its cheapest row, "
-            f"{cheapest['points']} points without refinement, costs x{floor:.1f} "
-            f"({100 * cheapest['rel_error']:.0f}% off). What does not grow with the points "
-            "is mostly many small kernels (about 280 launches per render, measured in "
-            "Dr.Jit's kernel history; not yet broken down); what does is the points' "
-            "distances and gradients. Levers not built: fewer launches, and fewer points "
-            "per ray at the closest approach that the primary march already passes. The "
-            "errors are "
-            f"against one finite difference of one seed at {wt['fd_spp']} spp, whose own "
-            "scatter between seeds is about 1.5% (\"Derivatives on a distorted shape\"): the "
-            "2% line cannot be drawn finer than that here.")
+            "- The warp: each sample evaluates its field at four film positions (their mean "
+            "is the field, their central differences its divergence). At each point along "
+            "the ray the detached part (a distance, a gradient, three distances along the ray "
+            "for the Newton step) is evaluated once and stored for the rays through the "
+            "shape's box; the gradient pass adds one attached distance per point. The warp "
+            f"costs {cost} the plain gradient at its cheapest setting within 2% (target <= 4). "
+            f"Its cheapest row ({cheapest['points']} points, refine {cheapest['refine']}) costs "
+            f"x{floor:.1f} ({100 * cheapest['rel_error']:.0f}% off). What does not grow with "
+            "the points is the stencil's four rays per sample and the splat's derivative "
+            "(about 25 kernels of the film's filter footprint, measured in Dr.Jit's kernel "
+            "history); what does is the points' distances. The errors are against the mean "
+            f"of {len(wt.get('seeds', [1]))} seeds' finite differences at {wt['fd_spp']} spp; "
+            "one seed's warp derivative scatters by about 1% at 16 spp, so rows within 1% of "
+            "the 2% line are not told apart here.")
     first = t["first frame s"]
     if not first["met"]:
         notes.append(f"- The first frame takes {first['value']:.2f} s (target {goal(first)}): "
@@ -214,7 +212,8 @@ def write_report(r, out):
     lines += ["", f"## Warp: silhouette-derivative error against time ({wt['res']}^2, "
               f"{wt['spp']} spp, flat-shaded distorted sphere, d/d `{wt['param']}`)", "",
               f"Reference: finite differences at {wt['fd_spp']} spp, h {wt['fd_h']:g}: "
-              f"{wt['fd']:.1f}. Settings `warp_points`, `warp_refine` (Newton steps that move "
+              f"{wt['fd']:.1f}; it and the derivatives are means over the seeds "
+              f"{', '.join(str(x) for x in wt.get('seeds', [7]))}. Settings `warp_points`, `warp_refine` (Newton steps that move "
               "each point to its cell's closest approach) and `warp_epsilon` of the integrators "
               "(`mitsdf_studies/warp_trade.py`); the default row in bold.", "",
               "| warp | points | refine | epsilon | derivative | error vs FD | forward ms | "

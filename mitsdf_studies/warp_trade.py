@@ -6,8 +6,10 @@ Workload: a flat-shaded distorted ``sdf_sphere`` (alpha 4, beta 0.08; ``sdf_phon
 ambient light only) on a black background, gaussian film filter, 16 spp, so that the
 derivative of sum(image * W) with respect to ``distort_beta`` (W a fixed smooth weight) lies
 at the rippled silhouette (an undistorted sphere's radius is too easy: 8 points are within
-1.1% there). Reference: central finite differences of 256-spp renders, same seed. Error: |warp - FD| / |FD|, one seed; time:
-median of a forward and of a reverse gradient render.
+1.1% there). Reference: central finite differences of 256-spp renders. Both are means over
+the seeds ``SEEDS`` (one seed's warp derivative at 16 spp scatters by about 1%, as much as
+the differences between the rows near the 2% line). Error: |warp - FD| / |FD|; time: median
+of a forward and of a reverse gradient render (seed ``SEED``).
 """
 
 import drjit as dr
@@ -17,9 +19,10 @@ import numpy as np
 from mitsdf.tracer import TracerSettings
 
 SPP, FD_SPP, FD_H, SEED = 16, 256, 1e-2, 7
+SEEDS = (7, 8, 9, 10)
 BETA = 0.08
 KEY = "s.distort_beta"
-POINTS = (4, 8, 16, 32, 48)
+POINTS = (4, 8, 12, 16, 32, 48)
 REFINE = (0, 1)
 EPSILONS = (3e-3, 1e-2, 3e-2)
 
@@ -49,28 +52,29 @@ def _finite_difference(res, weights):
     scene = _scene(res)
     params = mi.traverse(scene)
 
-    def value(x):
+    def value(x, seed):
         params[KEY] = BETA + x
         params.update()
-        return np.sum(np.array(mi.render(scene, seed=SEED, spp=FD_SPP), np.float64) * weights)
+        return np.sum(np.array(mi.render(scene, seed=seed, spp=FD_SPP), np.float64) * weights)
 
-    return (value(FD_H) - value(-FD_H)) / (2 * FD_H)
+    return float(np.mean([(value(FD_H, s) - value(-FD_H, s)) / (2 * FD_H) for s in SEEDS]))
 
 
 def _derivatives(scene, weights, runs):
-    """The forward derivative, and the ms of a forward and of a reverse gradient render."""
+    """The forward derivative (mean over ``SEEDS``), and the ms of a forward and of a reverse
+    gradient render."""
     params = mi.traverse(scene)
     w = mi.TensorXf(weights.astype(np.float32))
     out = {}
 
-    def forward():
+    def forward(seed=SEED):
         theta = mi.Float(0.0)
         dr.enable_grad(theta)
         params[KEY] = BETA + theta
         params.update()
-        image = mi.render(scene, params, seed=SEED)
+        image = mi.render(scene, params, seed=seed)
         dr.forward(theta)
-        out["value"] = float(np.sum(np.array(dr.grad(image), np.float64) * weights))
+        out[seed] = float(np.sum(np.array(dr.grad(image), np.float64) * weights))
 
     def reverse():
         params[KEY] = BETA
@@ -86,7 +90,10 @@ def _derivatives(scene, weights, runs):
     from mitsdf_studies.timing import timed
     fwd_ms = timed(forward, runs)
     rev_ms = timed(reverse, runs)
-    return out["value"], fwd_ms, rev_ms
+    for seed in SEEDS:
+        if seed not in out:
+            forward(seed)
+    return float(np.mean([out[s] for s in SEEDS])), fwd_ms, rev_ms
 
 
 def run(res=48, runs=5, tiny=False, progress=lambda s: None):
@@ -95,9 +102,11 @@ def run(res=48, runs=5, tiny=False, progress=lambda s: None):
     points = (4, 16) if tiny else POINTS
     epsilons = (1e-2,) if tiny else EPSILONS
     default = TracerSettings()
+    # Every point count at the default epsilon with and without the refinement, and at the
+    # other epsilons with the default refinement: the error depends on both.
     configs = ([(p, n, default.warp_epsilon) for n in REFINE for p in points]
-               + [(default.warp_points, default.warp_refine, e) for e in epsilons
-                  if e != default.warp_epsilon])
+               + [(p, default.warp_refine, e) for e in epsilons if e != default.warp_epsilon
+                  for p in points])
     rows = []
     plain, plain_fwd, plain_rev = _derivatives(_scene(res), weights, runs)
     rows.append({"warp": False, "points": None, "refine": None, "epsilon": None,
@@ -113,6 +122,7 @@ def run(res=48, runs=5, tiny=False, progress=lambda s: None):
                                               default.warp_epsilon)})
         progress(f"warp: points {p}, refine {n}, epsilon {e:g}")
     return {"res": res, "spp": SPP, "param": KEY, "fd": fd, "fd_spp": FD_SPP, "fd_h": FD_H,
+            "seeds": list(SEEDS),
             "rows": rows}
 
 
