@@ -79,7 +79,7 @@ import drjit as dr
 import mitsuba as mi
 from mitsuba.ad.integrators.common import RBIntegrator, mis_weight
 
-from mitsdf import bounds, dispatch, query
+from mitsdf import bounds, dispatch, film_derivative, query
 from mitsdf.props import refuse_ignored_by_ad_render
 from mitsdf.shape_record import attached
 from mitsdf.shape_trace import local_gradient
@@ -494,8 +494,9 @@ def _splat(film, spp, pos, value, weight, alpha, aovs, wavelengths):
 def render_forward(integ, scene, params, sensor, seed, spp):
     """``RBIntegrator.render_forward`` with the primary rays reparameterised.
 
-    One traversal gives the splat's derivative (through its position u, the Jacobian weight
-    and the emitter term) and the rays' (through u). It keeps every gradient (ClearNone):
+    One traversal gives the samples' derivatives (their film position u, the Jacobian weight
+    and the emitter term; ``film_derivative`` splats them) and the rays' (through u). It
+    keeps every gradient (ClearNone):
     a traversal that clears its inputs would leave the differential phase below without
     the parameters' gradients (measured: the interior term vanished). The graphs it leaves
     behind are this function's own and die with it."""
@@ -505,13 +506,13 @@ def render_forward(integ, scene, params, sensor, seed, spp):
     with dr.suspend_grad():
         alpha = dr.select(valid, mi.Float(1), mi.Float(0))
         with dr.resume_grad():
-            image = _splat(film, spp, u, (L + N) * weight * det, det, alpha,
-                           [a * weight * det for a in aovs], ray.wavelengths)
-            dr.forward_to(image, ray_att.o, ray_att.d, flags=dr.ADFlag.ClearNone)
-            grad_splat = dr.grad(image)
+            values = film_derivative.channels(film, (L + N) * weight * det, det, alpha,
+                                              [a * weight * det for a in aovs],
+                                              ray.wavelengths)
+            dr.forward_to(u, *values, ray_att.o, ray_att.d, flags=dr.ADFlag.ClearNone)
             go, gd = dr.grad(ray_att.o), dr.grad(ray_att.d)
-            dr.eval(grad_splat, go, gd)
-        film.clear()
+            dr.eval(go, gd, dr.grad(u), [dr.grad(v) for v in values])
+            grad_splat = film_derivative.splat_forward(film, u, values)
         leaf = _ray_leaf(ray_att)
         with dr.resume_grad():
             dr.set_grad(leaf.o, go)
