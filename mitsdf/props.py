@@ -254,6 +254,10 @@ TRACER_TABLE_ROWS = """``quality``               string  tracer preset: "draft",
 ``warp_epsilon``          float   with ``warp``: the primary rays' field's regulariser
                                   (world units), > 0: smaller is less biased, noisier (1e-2)
 ``warp_shadow_epsilon``   float   with ``warp``: the same for the shadow edges' field (3e-3)
+``warp_grid``             float   with ``warp``: 0 evaluates the primary rays' field at every
+                                  sample; > 0 at the nodes of a film grid of this spacing
+                                  (pixels), interpolated: cheaper, biased by about g times a
+                                  few percent (0)
 """
 
 

@@ -107,11 +107,14 @@ class TracerSettings:
     # The warp fields of silhouette and shadow-edge derivatives (mitsdf.warp; integrators'
     # ``warp`` property): quadrature points per ray and shape, and the weights' regularisers
     # (world units) of the primary rays' field and of the emitter sample's, and the Newton
-    # steps that move each point to its cell's closest approach to the surface.
+    # steps that move each point to its cell's closest approach to the surface; warp_grid: 0
+    # evaluates the primary rays' field at each sample (four evaluations, for its divergence),
+    # > 0 at the nodes of a film grid of that spacing (pixels), interpolated.
     warp_points: int = 16
     warp_epsilon: float = 1e-2
     warp_shadow_epsilon: float = 3e-3
     warp_refine: int = 1
+    warp_grid: float = 0.0
 
     def __post_init__(self):
         def bad(name, why):
@@ -136,6 +139,8 @@ class TracerSettings:
             bad("warp_points", f"must be an integer >= 1 (got {self.warp_points!r})")
         if not isinstance(self.warp_refine, int) or self.warp_refine < 0:
             bad("warp_refine", f"must be an integer >= 0 (got {self.warp_refine!r})")
+        if not (self.warp_grid >= 0.0 and self.warp_grid < float("inf")):
+            bad("warp_grid", f"must be >= 0 and finite (got {self.warp_grid!r})")
         for name in ("warp_epsilon", "warp_shadow_epsilon"):
             if not getattr(self, name) > 0:
                 bad(name, f"must be > 0 (got {getattr(self, name)!r})")

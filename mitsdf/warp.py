@@ -29,7 +29,9 @@ and orthographic alike). V = sum w_k du_k / (W0 + sum w_k). At a silhouette the 
 concentrate at the grazing point, where v is the silhouette's motion (a bias of order E / R
 relative, R the curvature radius; E the tracer setting ``warp_epsilon``). The field used is
 the mean of this construction at u +- h ex and u +- h ey (h = ``H_DIV`` pixels), and div V
-the central differences of the same four evaluations.
+the central differences of the same four evaluations; or, with the tracer setting
+``warp_grid`` g > 0, its bilinear interpolant from the nodes of a film grid of spacing g
+pixels (one evaluation per node for any sample count; biased by O(g): ``_grid_warp``).
 
 Shadow edges (``first_bounce_terms``, integrators with ``EMITTER_WARP``). The emitter sample of the
 first bounce's next-event estimation (the surface the primary ray meets, SDF or native) has
@@ -92,6 +94,7 @@ DELTA = 1.0        # weight of the grazing term (grad f . d)^2 / |grad f|^2
 W0 = 1.0           # background weight: V tends to 0 far from every surface
 H_JAC = 1e-2       # film-space step (pixels) of the camera Jacobian
 H_DIV = 2e-2       # film-space step (pixels) of the field's four evaluations
+GRID_MAX = 1 << 26  # the most nodes of a warp_grid (a field evaluation each)
 REFINE_FD = 0.1    # step (of a cell) of the finite differences in the points' Newton steps
 # The emitter sample's field (``first_bounce_terms``) must vanish at the edge of the emitter as seen
 # from the shading point (a discontinuity that does not move): its background weight is that
@@ -285,6 +288,8 @@ def reparameterise(scene, sensor, pos, time, settings):
     if not pairs:
         return pos, mi.Float(1.0)
     pos = dr.detach(pos)
+    if settings.warp_grid > 0:
+        return _grid_warp(pairs, sensor, pos, settings, settings.warp_grid)
     with dr.suspend_grad():
         r0 = _rays(sensor, pos, time)
         rx = _rays(sensor, pos + mi.Vector2f(H_JAC, 0.0), time)
@@ -306,6 +311,55 @@ def reparameterise(scene, sensor, pos, time, settings):
     V4 = _field(pairs, ray4, jo4, jd4, settings.warp_points, settings.warp_epsilon,
                 refine=settings.warp_refine)
     V, div = _mean_and_divergence(V4, n, H_DIV)
+    return pos + V, 1.0 + div
+
+
+def _grid_warp(pairs, sensor, pos, settings, g):
+    """u and the Jacobian weight from the field at the nodes of a grid of spacing g pixels
+    over the film's sample positions (crop and border), interpolated bilinearly; the
+    divergence is the interpolant's, so that the Jacobian is exactly that of the field used.
+
+    Why: the field costs its points per evaluation, and the stencil evaluates it four times
+    per sample; the grid evaluates it once per node, (crop / g)^2 nodes for any sample count
+    (at 48^2, 16 spp and g 0.25: a quarter of the stencil's evaluations). The price is a
+    bias: the interpolant differs from the field at a silhouette, where the field has a kink
+    (its weights' |f|), by O(g). Measured on the distorted sphere of
+    ``mitsdf_studies.distorted_derivatives`` (32^2): -4.2%, -2.1%, -0.9%, -0.3% from the
+    stencil's derivative at g 0.5, 0.25, 0.125, 0.0625. The sensor's rays do not depend on
+    the time in Mitsuba 3.9.1 (no animated transforms): the nodes' rays are those of the
+    shutter's middle."""
+    film = sensor.film()
+    border = film.rfilter().border_size() if film.sample_border() else 0
+    lo = mi.ScalarVector2f(film.crop_offset()) - border
+    size = mi.ScalarVector2f(film.crop_size()) + 2 * border
+    nx, ny = int(dr.ceil(size.x / g)) + 1, int(dr.ceil(size.y / g)) + 1
+    if nx * ny > GRID_MAX:
+        raise ValueError(f"mitsdf warp: warp_grid {g} gives {nx} x {ny} grid nodes on this "
+                         f"film, more than {GRID_MAX}: use a larger spacing (or 0, the "
+                         "per-sample field)")
+    k = dr.arange(mi.UInt32, nx * ny)
+    with dr.suspend_grad():
+        nodes = lo + g * mi.Vector2f(mi.Float(k % nx), mi.Float(k // nx))
+        time = mi.Float(sensor.shutter_open() + 0.5 * sensor.shutter_open_time())
+        r0 = _rays(sensor, nodes, time)
+        rx = _rays(sensor, nodes + mi.Vector2f(H_JAC, 0.0), time)
+        ry = _rays(sensor, nodes + mi.Vector2f(0.0, H_JAC), time)
+        jo = ((rx.o - r0.o) / H_JAC, (ry.o - r0.o) / H_JAC)
+        jd = ((rx.d - r0.d) / H_JAC, (ry.d - r0.d) / H_JAC)
+        ray = mi.Ray3f(dr.detach(r0.o), dr.detach(r0.d))
+    Vn = _field(pairs, ray, jo, jd, settings.warp_points, settings.warp_epsilon,
+                refine=settings.warp_refine)
+    with dr.suspend_grad():
+        f = (pos - lo) / g
+        ix = mi.UInt32(dr.clip(dr.floor(f.x), 0, nx - 2))
+        iy = mi.UInt32(dr.clip(dr.floor(f.y), 0, ny - 2))
+        ax, ay = f.x - mi.Float(ix), f.y - mi.Float(iy)
+        i00 = iy * nx + ix
+    V00, V10 = _gather(Vn, i00), _gather(Vn, i00 + 1)
+    V01, V11 = _gather(Vn, i00 + nx), _gather(Vn, i00 + nx + 1)
+    V = dr.lerp(dr.lerp(V00, V10, ax), dr.lerp(V01, V11, ax), ay)
+    div = (dr.lerp(V10.x - V00.x, V11.x - V01.x, ay) +
+           dr.lerp(V01.y - V00.y, V11.y - V10.y, ax)) / g
     return pos + V, 1.0 + div
 
 

@@ -273,6 +273,8 @@ def targets(r):
     values["sphere time / analytic, sdf_phong's default (soft) shadows"] = (
         p["sdf_soft"]["ms"] / p["analytic_soft"]["ms"])
     cost, _ = warp_trade.cost_at_error(r["warp"])
+    if "interleaved" in r["warp"]:
+        cost = r["warp"]["interleaved"]["ratio"]
     if cost is not None:
         values["warp gradient / plain gradient, cheapest setting within 2% error"] = cost
     default = [row for row in r["warp"]["rows"] if row.get("default")]

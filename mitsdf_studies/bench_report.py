@@ -114,17 +114,19 @@ def missed(r):
                        key=lambda row: row["forward_ms"] + row["reverse_ms"])
         floor = 0.5 * (cheapest["forward_ms"] + cheapest["reverse_ms"]) / base
         notes.append(
-            "- The warp: each sample evaluates its field at four film positions (their mean "
-            "is the field, their central differences its divergence). At each point along "
+            "- The warp: at `warp_grid` 0 each sample evaluates its field at four film "
+            "positions (their mean is the field, their central differences its divergence); "
+            "at a grid spacing g, each node of a film grid once (interpolated, biased by "
+            "O(g)). At each point along "
             "the ray the detached part (a distance, a gradient, three distances along the ray "
             "for the Newton step) is evaluated once and stored for the rays through the "
             "shape's box; the gradient pass adds one attached distance per point. The warp "
             f"costs {cost} the plain gradient at its cheapest setting within 2% (target <= 4). "
             f"Its cheapest row ({cheapest['points']} points, refine {cheapest['refine']}) costs "
             f"x{floor:.1f} ({100 * cheapest['rel_error']:.0f}% off). What does not grow with "
-            "the points is the stencil's four rays per sample and the splat's derivative "
-            "(about 25 kernels of the film's filter footprint, measured in Dr.Jit's kernel "
-            "history); what does is the points' distances. The errors are against the mean "
+            "the points is the primal sample, the stencil's or grid's rays and the splat's "
+            "derivative (one launch, `mitsdf.film_derivative`); what does is the points' "
+            "distances and gradients (Dr.Jit's kernel history). The errors are against the mean "
             f"of {len(wt.get('seeds', [1]))} seeds' finite differences at {wt['fd_spp']} spp; "
             "one seed's warp derivative scatters by about 1% at 16 spp, so rows within 1% of "
             "the 2% line are not told apart here.")
@@ -213,12 +215,14 @@ def write_report(r, out):
               f"{wt['spp']} spp, flat-shaded distorted sphere, d/d `{wt['param']}`)", "",
               f"Reference: finite differences at {wt['fd_spp']} spp, h {wt['fd_h']:g}: "
               f"{wt['fd']:.1f}; it and the derivatives are means over the seeds "
-              f"{', '.join(str(x) for x in wt.get('seeds', [7]))}. Settings `warp_points`, `warp_refine` (Newton steps that move "
-              "each point to its cell's closest approach) and `warp_epsilon` of the integrators "
+              f"{', '.join(str(x) for x in wt.get('seeds', [7]))}. Settings `warp_points`, "
+              "`warp_refine` (Newton steps that move each point to its cell's closest "
+              "approach), `warp_epsilon` and `warp_grid` (0: the field at every sample; g: at "
+              "the nodes of a film grid of g pixels, interpolated) of the integrators "
               "(`mitsdf_studies/warp_trade.py`); the default row in bold.", "",
-              "| warp | points | refine | epsilon | derivative | error vs FD | forward ms | "
-              "reverse ms | x plain |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "| warp | points | refine | epsilon | grid | derivative | error vs FD | "
+              "forward ms | reverse ms | x plain |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     plain = next(row for row in wt["rows"] if not row["warp"])
     base = 0.5 * (plain["forward_ms"] + plain["reverse_ms"])
     for row in wt["rows"]:
@@ -226,10 +230,19 @@ def write_report(r, out):
         cells = [("on" if row["warp"] else "off"), row["points"] or "-",
                  "-" if row.get("refine") is None else row["refine"],
                  row["epsilon"] if row["epsilon"] is not None else "-",
+                 "-" if row.get("grid") is None else f"{row['grid']:g}",
                  f"{row['derivative']:.1f}", f"{100 * row['rel_error']:.1f}%",
                  f"{row['forward_ms']:.1f}", f"{row['reverse_ms']:.1f}",
                  f"{0.5 * (row['forward_ms'] + row['reverse_ms']) / base:.1f}"]
         lines.append("| " + " | ".join(f"{b}{c}{b}" for c in cells) + " |")
+    il = wt.get("interleaved")
+    if il:
+        st, ms = il["setting"], il["ms"]
+        lines += ["", f"The cheapest setting within 2% ({st['points']} points, refine "
+                  f"{st['refine']}, epsilon {st['epsilon']:g}, grid {st['grid']:g}) timed again "
+                  f"with the plain gradient renders, runs interleaved: forward {ms['warp forward']:.1f} "
+                  f"ms against {ms['plain forward']:.1f}, reverse {ms['warp reverse']:.1f} against "
+                  f"{ms['plain reverse']:.1f}: x{il['ratio']:.2f} (the target's value)."]
     dd = r.get("distorted")
     if dd:
         lines += ["", f"## Derivatives on a distorted shape ({dd['res']}^2, sdf_path depth 2, "

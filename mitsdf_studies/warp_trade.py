@@ -1,6 +1,6 @@
 """The warp's trade: silhouette-derivative error against time, over the tracer settings
-``warp_points``, ``warp_refine`` and ``warp_epsilon`` (``mitsdf.warp``), as ``mitsdf bench``
-reports it.
+``warp_points``, ``warp_refine``, ``warp_epsilon`` and ``warp_grid`` (``mitsdf.warp``), as
+``mitsdf bench`` reports it.
 
 Workload: a flat-shaded distorted ``sdf_sphere`` (alpha 4, beta 0.08; ``sdf_phong``,
 ambient light only) on a black background, gaussian film filter, 16 spp, so that the
@@ -9,7 +9,8 @@ at the rippled silhouette (an undistorted sphere's radius is too easy: 8 points 
 1.1% there). Reference: central finite differences of 256-spp renders. Both are means over
 the seeds ``SEEDS`` (one seed's warp derivative at 16 spp scatters by about 1%, as much as
 the differences between the rows near the 2% line). Error: |warp - FD| / |FD|; time: median
-of a forward and of a reverse gradient render (seed ``SEED``).
+of a forward and of a reverse gradient render (seed ``SEED``); the cheapest setting within
+2% is timed again against the plain renders, interleaved (``interleaved``).
 """
 
 import drjit as dr
@@ -25,6 +26,8 @@ KEY = "s.distort_beta"
 POINTS = (4, 8, 12, 16, 32, 48)
 REFINE = (0, 1)
 EPSILONS = (3e-3, 1e-2, 3e-2)
+GRIDS = (0.5, 0.25, 0.125)          # warp_grid spacings (pixels): the field on a film grid
+GRID_POINTS = (4, 8, 16)
 
 
 def _weights(res):
@@ -60,12 +63,11 @@ def _finite_difference(res, weights):
     return float(np.mean([(value(FD_H, s) - value(-FD_H, s)) / (2 * FD_H) for s in SEEDS]))
 
 
-def _derivatives(scene, weights, runs):
-    """The forward derivative (mean over ``SEEDS``), and the ms of a forward and of a reverse
-    gradient render."""
+def _gradient_renders(scene, weights, out):
+    """A forward gradient render (its derivative of sum(image W) stored in ``out`` by seed)
+    and a reverse one."""
     params = mi.traverse(scene)
     w = mi.TensorXf(weights.astype(np.float32))
-    out = {}
 
     def forward(seed=SEED):
         theta = mi.Float(0.0)
@@ -87,7 +89,15 @@ def _derivatives(scene, weights, runs):
         dr.disable_grad(params[KEY])
         params.update()
 
+    return forward, reverse
+
+
+def _derivatives(scene, weights, runs):
+    """The forward derivative (mean over ``SEEDS``), and the ms of a forward and of a reverse
+    gradient render."""
     from mitsdf_studies.timing import timed
+    out = {}
+    forward, reverse = _gradient_renders(scene, weights, out)
     fwd_ms = timed(forward, runs)
     rev_ms = timed(reverse, runs)
     for seed in SEEDS:
@@ -104,26 +114,51 @@ def run(res=48, runs=5, tiny=False, progress=lambda s: None):
     default = TracerSettings()
     # Every point count at the default epsilon with and without the refinement, and at the
     # other epsilons with the default refinement: the error depends on both.
-    configs = ([(p, n, default.warp_epsilon) for n in REFINE for p in points]
-               + [(p, default.warp_refine, e) for e in epsilons if e != default.warp_epsilon
-                  for p in points])
+    # The grid's spacings at the default refinement, both epsilons that reach 2% above.
+    grids = (0.25,) if tiny else GRIDS
+    g0 = default.warp_grid
+    configs = ([(p, n, default.warp_epsilon, g0) for n in REFINE for p in points]
+               + [(p, default.warp_refine, e, g0) for e in epsilons
+                  if e != default.warp_epsilon for p in points]
+               + [(p, default.warp_refine, e, g) for g in grids if g != g0
+                  for e in (1e-2, 3e-2) for p in (points if tiny else GRID_POINTS)])
     rows = []
     plain, plain_fwd, plain_rev = _derivatives(_scene(res), weights, runs)
-    rows.append({"warp": False, "points": None, "refine": None, "epsilon": None,
+    rows.append({"warp": False, "points": None, "refine": None, "epsilon": None, "grid": None,
                  "derivative": plain, "rel_error": abs(plain - fd) / abs(fd),
                  "forward_ms": plain_fwd, "reverse_ms": plain_rev})
-    for p, n, e in configs:
+    for p, n, e, g in configs:
         value, fwd_ms, rev_ms = _derivatives(
-            _scene(res, warp=True, warp_points=p, warp_refine=n, warp_epsilon=e), weights, runs)
-        rows.append({"warp": True, "points": p, "refine": n, "epsilon": e, "derivative": value,
-                     "rel_error": abs(value - fd) / abs(fd), "forward_ms": fwd_ms,
-                     "reverse_ms": rev_ms,
-                     "default": (p, n, e) == (default.warp_points, default.warp_refine,
-                                              default.warp_epsilon)})
-        progress(f"warp: points {p}, refine {n}, epsilon {e:g}")
-    return {"res": res, "spp": SPP, "param": KEY, "fd": fd, "fd_spp": FD_SPP, "fd_h": FD_H,
-            "seeds": list(SEEDS),
-            "rows": rows}
+            _scene(res, warp=True, warp_points=p, warp_refine=n, warp_epsilon=e, warp_grid=g),
+            weights, runs)
+        rows.append({"warp": True, "points": p, "refine": n, "epsilon": e, "grid": g,
+                     "derivative": value, "rel_error": abs(value - fd) / abs(fd),
+                     "forward_ms": fwd_ms, "reverse_ms": rev_ms,
+                     "default": (p, n, e, g) == (default.warp_points, default.warp_refine,
+                                                 default.warp_epsilon, g0)})
+        progress(f"warp: points {p}, refine {n}, epsilon {e:g}, grid {g:g}")
+    result = {"res": res, "spp": SPP, "param": KEY, "fd": fd, "fd_spp": FD_SPP, "fd_h": FD_H,
+              "seeds": list(SEEDS), "rows": rows}
+    _, best = cost_at_error(result)
+    if best is not None:
+        result["interleaved"] = _interleaved(res, weights, best, runs)
+    return result
+
+
+def _interleaved(res, weights, row, runs):
+    """The plain gradient renders and those of the warp setting ``row``, timed again with
+    their runs interleaved (``timing.timed_together``): the ratio the target reads, free of
+    the machine's load drifting between the table's rows."""
+    from mitsdf_studies.timing import timed_together
+    plain = _gradient_renders(_scene(res), weights, {})
+    warp = _gradient_renders(_scene(res, warp=True, warp_points=row["points"],
+                                    warp_refine=row["refine"], warp_epsilon=row["epsilon"],
+                                    warp_grid=row["grid"]), weights, {})
+    ms = timed_together({"plain forward": plain[0], "plain reverse": plain[1],
+                         "warp forward": warp[0], "warp reverse": warp[1]}, runs)
+    return {"setting": {k: row[k] for k in ("points", "refine", "epsilon", "grid")},
+            "ms": ms, "ratio": (ms["warp forward"] + ms["warp reverse"])
+            / (ms["plain forward"] + ms["plain reverse"])}
 
 
 def cost_at_error(result, limit=0.02):

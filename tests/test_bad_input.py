@@ -31,6 +31,7 @@ BAD = [
     ({"type": "sdf_phong", "warp": 1.0}, "sdf_phong", "warp"),
     ({"type": "sdf_path", "warp_points": 0}, "sdf_path", "warp_points"),
     ({"type": "sdf_phong", "warp_epsilon": -1e-2}, "sdf_phong", "warp_epsilon"),
+    ({"type": "sdf_path", "warp_grid": -0.5}, "sdf_path", "warp_grid"),
     ({"type": "sdf_path", "closed_form": 1}, "sdf_path", "closed_form"),
     # Mitsuba's SamplingIntegrator reads these; the AD render mitsdf's integrators use ignores
     # them, so they are refused rather than silently dropped.

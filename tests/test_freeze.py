@@ -91,7 +91,7 @@ def test01_frozen_render_replays_the_render(integrator, shapes):
         check(7)
 
 
-@pytest.mark.parametrize("warp", [False, True], ids=["interior", "warp"])
+@pytest.mark.parametrize("warp", [False, True, "grid"], ids=["interior", "warp", "warp-grid"])
 @pytest.mark.parametrize("integrator", INTEGRATORS)
 def test02_frozen_gradient_render_replays_the_gradient(integrator, warp):
     """Reverse mode through a frozen render, the silhouette warp included: the replay's
@@ -106,7 +106,8 @@ def test02_frozen_gradient_render_replays_the_gradient(integrator, warp):
 
 
 def _gradients_agree(integrator, warp):
-    scene = _scene({**INTEGRATORS[integrator], "warp": warp}, SHAPES["mixed"])
+    grid = {"warp_grid": 0.5} if warp == "grid" else {}
+    scene = _scene({**INTEGRATORS[integrator], "warp": bool(warp), **grid}, SHAPES["mixed"])
     params = mi.traverse(scene)
 
     def loss(scene, params, seed):
