@@ -36,6 +36,19 @@ def sphere_default(r):
     return r["workloads"]["sphere:sdf"][0]
 
 
+def _kernels(rows, mine, peer):
+    """What Dr.Jit's kernel history says of a ratio of frame times: the kernels' own ratio,
+    and the rest of each frame (tracing in Python, launches)."""
+    a, b = rows[mine], rows[peer]
+    if "kernel_ms" not in a or "kernel_ms" not in b:
+        return ""
+    return (f" Its kernels take x{a['kernel_ms'] / b['kernel_ms']:.2f} the peer's "
+            f"({a['kernel_ms']:.2f} against {b['kernel_ms']:.2f} ms, Dr.Jit's kernel history); "
+            f"the rest of the frame, {a['ms'] - a['kernel_ms']:.2f} against "
+            f"{b['ms'] - b['kernel_ms']:.2f} ms, is tracing in Python and launching (mitsdf's "
+            "query is Python, traced on every frame; Mitsuba's shapes are traced in C++).")
+
+
 def missed(r):
     """Why the missed targets are missed, from the same run's numbers."""
     p, t, m = r["peers"], r["targets"], r["meta"]
@@ -47,7 +60,7 @@ def missed(r):
         ratio = t["sphere time / analytic"]["value"]
         notes.append(f"- The SDF sphere takes x{ratio:.2f} the analytic sphere's time in its "
                      "closed form (one float64 quadratic, as Mitsuba's sphere solves, plus "
-                     "mitsdf's own normal and uv).")
+                     "mitsdf's own normal and uv)." + _kernels(p, "sdf", "analytic"))
     n0 = sphere.get("newton_steps=0")
     extra = (f" Without Newton polishing it takes {n0['ms']:.1f} ms "
              f"(x{n0['ms'] / p['analytic']['ms']:.2f}) but p99 dt/t rises from "
@@ -82,13 +95,11 @@ def missed(r):
                      f"Python `prb` takes x{pp['prb']['ms'] / pp['path']['ms']:.2f} and "
                      f"`sdf_path` x{pp['sdf_path native']['ms'] / pp['path']['ms']:.2f}; the SDF "
                      f"shapes add x{pp['sdf_path']['ms'] / pp['sdf_path native']['ms']:.2f} "
-                     "over `sdf_path` on native shapes (see \"Path tracing\" below). That "
-                     "overhead is the lookup of the native surface interactions "
-                     "(`mitsdf.dispatch`); with `dispatch.OTHERS_MAX` set to 32 (off by default: "
-                     "Mitsuba's call makes kernels that change with what else the process holds), "
-                     "a process holding the box alone takes Mitsuba's own call, and `sdf_path` "
-                     "took x0.93 (native) and x1.00 (SDF shapes) the time of `path` (one thread, "
-                     "128^2, 16 spp, interleaved).")
+                     "over `sdf_path` on native shapes (see \"Path tracing\" below)."
+                     + _kernels(pp, "sdf_path", "path") + " The native interactions go "
+                     "through mitsdf's lookup (`mitsdf.dispatch`); `dispatch.OTHERS_MAX` 32 "
+                     "takes Mitsuba's own call where few other shapes are alive (off by "
+                     "default: that call's kernels change with what else the process holds).")
     soft = t.get("sphere time / analytic, sdf_phong's default (soft) shadows")
     sb = r.get("sphere_breakdown")
     if soft and not soft["met"] and sb:
@@ -102,7 +113,8 @@ def missed(r):
                      f"{shadow:.1f} ms at {sb['res']}^2, where "
                      f"a native shape casts a hard shadow, one ray test ({native:.1f} ms); the "
                      "closed-form hit itself is at x{0:.2f}.".format(
-                         t["sphere time / analytic"]["value"]))
+                         t["sphere time / analytic"]["value"])
+                     + _kernels(p, "sdf_soft", "analytic_soft"))
     wc = t.get("warp gradient / plain gradient, cheapest setting within 2% error")
     we = t.get("warp error at the default settings")
     if (wc and not wc["met"]) or (we and not we["met"]):

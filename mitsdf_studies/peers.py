@@ -8,7 +8,7 @@ import drjit as dr
 import numpy as np
 
 from mitsdf.tracer import TracerSettings
-from mitsdf_studies.timing import render, timed, timed_together
+from mitsdf_studies.timing import kernel_ms, render, timed, timed_together
 from mitsdf_studies.workloads import ALBEDO, LIGHT, SPHERE_CAM, sphere_workload
 
 
@@ -41,6 +41,8 @@ def peers(res, runs):
     times.update({k: timed(renders[k], runs) for k in renders if k not in spheres})
     for kind, ms in times.items():
         rows[kind]["ms"] = ms
+    for kind in spheres:
+        rows[kind]["kernel_ms"] = kernel_ms(renders[kind], runs)
     from mitsdf_studies.numpy_peer import render_sphere
     np_runs = 1 if runs <= 2 else 3
     args = dict(width=res, height=res, radius=1.0, albedo=ALBEDO, ambient=0.05,
@@ -66,6 +68,6 @@ def path_peer(size, spp, runs):
         def frame():
             dr.eval(mi.render(scene, spp=spp, seed=0))
             dr.sync_thread()
-        rows[name] = {"ms": timed(frame, runs)}
+        rows[name] = {"ms": timed(frame, runs), "kernel_ms": kernel_ms(frame, min(runs, 3))}
     rows["meta"] = {"size": size, "spp": spp, "max_depth": 5}
     return rows

@@ -37,6 +37,25 @@ def timed_together(fns, runs):
     return {name: statistics.median(t) for name, t in times.items()}
 
 
+def kernel_ms(fn, runs):
+    """Median over ``runs`` calls of ``fn`` (after a warm-up) of the summed execution time of
+    the kernels it launched (Dr.Jit's kernel history): a frame's time less its tracing in
+    Python and the launches' overhead."""
+    fn()
+    sums = []
+    for _ in range(runs):
+        dr.kernel_history()                 # clears the history
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        try:
+            fn()
+            history = dr.kernel_history()
+        finally:
+            dr.set_flag(dr.JitFlag.KernelHistory, False)
+        sums.append(sum(k["execution_time"] for k in history
+                        if k["type"] == dr.KernelType.JIT))
+    return statistics.median(sums)
+
+
 def progress(label):
     sys.stderr.write(f"\rbench: {label[:70]:<70}")
     sys.stderr.flush()
