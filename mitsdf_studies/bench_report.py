@@ -142,6 +142,19 @@ def missed(r):
             f"of {len(wt.get('seeds', [1]))} seeds' finite differences at {wt['fd_spp']} spp; "
             "one seed's warp derivative scatters by about 1% at 16 spp, so rows within 1% of "
             "the 2% line are not told apart here.")
+    gr = t.get("gradient render / primal (512^2 sphere)")
+    g = r.get("gradient", {})
+    if gr and not gr["met"] and "gradient_kernel_ms" in g:
+        notes.append(f"- The gradient render takes x{gr['value']:.2f} its primal "
+                     f"({g['gradient_ms']:.1f} against {g['primal_ms']:.1f} ms, target "
+                     f"{goal(gr)}). Its kernels take {g['gradient_kernel_ms']:.1f} ms against "
+                     f"the primal's {g['primal_kernel_ms']:.1f} (x"
+                     f"{g['gradient_kernel_ms'] / g['primal_kernel_ms']:.2f}: the primal image, "
+                     "then the reverse pass through the film and the shading); the rest, "
+                     f"{g['gradient_ms'] - g['gradient_kernel_ms']:.1f} against "
+                     f"{g['primal_ms'] - g['primal_kernel_ms']:.1f} ms, is tracing and the AD "
+                     "traversal in Python, a cost per frame that a smaller primal does not "
+                     "shrink.")
     first = t["first frame s"]
     if not first["met"]:
         notes.append(f"- The first frame takes {first['value']:.2f} s (target {goal(first)}): "

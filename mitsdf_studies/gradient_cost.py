@@ -4,7 +4,7 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf.tracer import TracerSettings
-from mitsdf_studies.timing import timed
+from mitsdf_studies.timing import kernel_ms, timed_together
 from mitsdf_studies.workloads import sphere_workload
 
 
@@ -33,8 +33,11 @@ def gradient_cost(res, runs):
         params.update()
 
     peak = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # noqa: E731
-    primal_ms = timed(primal, runs)
+    primal()
     primal_peak = peak()
-    gradient_ms = timed(gradient, runs)
-    return {"res": res, "param": key, "primal_ms": primal_ms, "gradient_ms": gradient_ms,
+    # Interleaved: the ratio is a target, and the machine's load drifts over a run.
+    ms = timed_together({"primal": primal, "gradient": gradient}, runs)
+    return {"res": res, "param": key, "primal_ms": ms["primal"], "gradient_ms": ms["gradient"],
+            "primal_kernel_ms": kernel_ms(primal, runs),
+            "gradient_kernel_ms": kernel_ms(gradient, runs),
             "peak_mb_after_primal": primal_peak, "peak_mb_after_gradient": peak()}

@@ -57,7 +57,7 @@ def path_peer(size, spp, runs):
     """``sdf_path`` on the Cornell box with SDF spheres and box against Mitsuba's ``path`` on
     the native one: same image size, spp, depth and seed."""
     from mitsdf_studies.cornell import cornell_box
-    rows = {}
+    frames = {}
     # prb and sdf_path on the native box split the ratio into what a Python path tracer
     # costs and what the SDF shapes cost.
     for name, sdf, integrator in (("path", False, "path"), ("prb", False, "prb"),
@@ -65,9 +65,13 @@ def path_peer(size, spp, runs):
                                   ("sdf_path", True, "sdf_path")):
         scene = mi.load_dict(cornell_box(sdf, {"type": integrator, "max_depth": 5}, size=size))
 
-        def frame():
+        def frame(scene=scene):
             dr.eval(mi.render(scene, spp=spp, seed=0))
             dr.sync_thread()
-        rows[name] = {"ms": timed(frame, runs), "kernel_ms": kernel_ms(frame, min(runs, 3))}
+        frames[name] = frame
+    # Interleaved: the ratios are the target, and the machine's load drifts over a run.
+    ms = timed_together(frames, runs)
+    rows = {name: {"ms": ms[name], "kernel_ms": kernel_ms(frame, min(runs, 3))}
+            for name, frame in frames.items()}
     rows["meta"] = {"size": size, "spp": spp, "max_depth": 5}
     return rows
