@@ -109,7 +109,7 @@ def splat_forward(film, pos, values):
         film.put_block(mi.ImageBlock(leaf, block.offset(), rfilter, border=block.has_border(),
                                      normalize=block.normalize(), coalesce=block.coalesce()))
         image = film.develop()
-        dr.forward_to(image)
+        dr.forward_to(image, flags=dr.ADFlag.Default | dr.ADFlag.AllowNoGrad)
         grad = dr.grad(image)
     dr.eval(grad)
     film.clear()

@@ -563,7 +563,10 @@ def render_forward(integ, scene, params, sensor, seed, spp):
             values = film_derivative.channels(film, (L + N) * weight * det, det, alpha,
                                               [a * weight * det for a in aovs],
                                               ray.wavelengths)
-            dr.forward_to(u, *values, ray_att.o, ray_att.d, flags=dr.ADFlag.ClearNone)
+            # AllowNoGrad: with only non-SDF parameters attached (a BSDF's) nothing here
+            # depends on them; the differential phase below carries their derivative.
+            dr.forward_to(u, *values, ray_att.o, ray_att.d,
+                          flags=dr.ADFlag.ClearNone | dr.ADFlag.AllowNoGrad)
             go, gd = dr.grad(ray_att.o), dr.grad(ray_att.d)
             dr.eval(go, gd, dr.grad(u), [dr.grad(v) for v in values])
             grad_splat = film_derivative.splat_forward(film, u, values)

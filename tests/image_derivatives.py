@@ -63,11 +63,15 @@ def forward(scene, key, w, seed, spp=0):
 
 def reverse(scene, key, w, seed, spp=0):
     """Reverse mode (``render_backward``): the same derivative from the parameter's gradient
-    (a ``center``'s x component). ``spp`` 0: the scene's own."""
+    (a ``center``'s x component, a colour's components summed). ``spp`` 0: the scene's
+    own."""
     params = mi.traverse(scene)
     dr.enable_grad(params[key])
     params.update()
     image = mi.render(scene, params, seed=seed, spp=spp)
     dr.backward(dr.sum(image * mi.TensorXf(w.astype(np.float32)), axis=None))
     g = dr.grad(params[key])
-    return float(g.x[0] if key.endswith("center") else g[0])
+    if key.endswith("center"):
+        return float(g.x[0])
+    # A colour moves along (1, 1, 1) in forward mode (base + x): the sum of its components.
+    return float(np.sum(np.array(dr.ravel(g), np.float64)))

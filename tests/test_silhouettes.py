@@ -198,3 +198,15 @@ def test06_warp_matches_mitsubas_projective_sampling_on_the_analytic_sphere():
                    for seed in (7, 8)])
     assert abs(ref) > 1000.0
     assert abs(warp - ref) <= 0.02 * abs(ref), (warp, ref)
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test07_only_a_bsdf_parameter_gives_the_plain_derivative(integrator):
+    """With only a BSDF's parameter attached no silhouette moves: the warp's renders give the
+    plain render's derivative, in both modes (forward mode raised here before: its traversal
+    of the warp had nothing to follow)."""
+    key = "s.bsdf.reflectance.value"
+    plain = [f(scene(False, integrator=integrator), key) for f in (forward, reverse)]
+    warped = [f(scene(True, integrator=integrator), key) for f in (forward, reverse)]
+    assert plain[0] != 0.0
+    assert warped == pytest.approx(plain, rel=1e-5)
