@@ -22,7 +22,7 @@ import numpy as np
 
 import mitsdf
 from mitsdf.tracer import PRESETS, TracerSettings
-from mitsdf_studies import distorted_derivatives, frozen, many, warp_trade
+from mitsdf_studies import cornell_alone, distorted_derivatives, frozen, many, warp_trade
 from mitsdf_studies.gradient_cost import gradient_cost
 from mitsdf_studies.peers import path_peer, peers
 from mitsdf_studies.profile import profile, sphere_breakdown, threads
@@ -157,6 +157,7 @@ def run(out, tiny=False):
     # ---- peers on the sphere workload
     results["peers"] = peers(res, runs)
     results["path"] = path_peer(64 if tiny else 256, 4 if tiny else 16, runs)
+    results["cornell_alone"] = cornell_alone.run(64 if tiny else 256, 4 if tiny else 16, runs)
     results["gradient"] = gradient_cost(64 if tiny else 512, runs)
     results["warp"] = warp_trade.run(16 if tiny else 48, runs=runs, tiny=tiny,
                                      progress=progress)

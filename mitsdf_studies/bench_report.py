@@ -2,6 +2,8 @@
 
 import os
 
+from mitsdf_studies.cornell_alone import FORCED
+
 COLS = [("label", "setting", "{}"), ("ms", "ms/frame", "{:.1f}"), ("mrays_s", "Mrays/s", "{:.2f}"),
         ("steps_mean", "steps mean", "{:.1f}"), ("steps_p95", "steps p95", "{:.0f}"),
         ("simd_eff", "SIMD eff.", "{:.2f}"), ("disagree", "hit/miss disagree", "{:.2e}"),
@@ -47,6 +49,16 @@ def _kernels(rows, mine, peer):
             f"the rest of the frame, {a['ms'] - a['kernel_ms']:.2f} against "
             f"{b['ms'] - b['kernel_ms']:.2f} ms, is tracing in Python and launching (mitsdf's "
             "query is Python, traced on every frame; Mitsuba's shapes are traced in C++).")
+
+
+def _alone(ca):
+    if not ca:
+        return ""
+    c = ca["ms"]
+    return (f" With each scene alone in a process (\"Path tracing\" below) `sdf_path` took "
+            f"x{c['sdf_path'] / c['path']:.2f} `path` with the lookup and "
+            f"x{c[FORCED] / c['path']:.2f} with Mitsuba's call forced: the lookup is "
+            "the gap, the rest what a Python path tracer costs (`prb` above).")
 
 
 def missed(r):
@@ -97,9 +109,11 @@ def missed(r):
                      f"shapes add x{pp['sdf_path']['ms'] / pp['sdf_path native']['ms']:.2f} "
                      "over `sdf_path` on native shapes (see \"Path tracing\" below)."
                      + _kernels(pp, "sdf_path", "path") + " The native interactions go "
-                     "through mitsdf's lookup (`mitsdf.dispatch`); `dispatch.OTHERS_MAX` 32 "
-                     "takes Mitsuba's own call where few other shapes are alive (off by "
-                     "default: that call's kernels change with what else the process holds).")
+                     "through mitsdf's lookup (`mitsdf.dispatch`), whose switch traces each "
+                     "native shape's code apart; Mitsuba's own call (taken with "
+                     "`dispatch.OTHERS_MAX` >= 0 where few other shapes are alive; off by "
+                     "default: its kernels change with what else the process holds) compiles "
+                     "a class's code once." + _alone(r.get("cornell_alone")))
     soft = t.get("sphere time / analytic, sdf_phong's default (soft) shadows")
     sb = r.get("sphere_breakdown")
     if soft and not soft["met"] and sb:
@@ -228,6 +242,15 @@ def write_report(r, out):
                                     ("sdf_path native", "mitsdf `sdf_path`, native shapes"),
                                     ("sdf_path", "mitsdf `sdf_path`, `sdf_sphere` x2 and "
                                                  "`sdf_box`"))]
+    ca = r.get("cornell_alone")
+    if ca:
+        c = ca["ms"]
+        forced = c[FORCED]
+        lines += ["", f"Each scene alone in a process of its own (`mitsdf_studies/"
+                  f"cornell_alone.py`, {ca['size']}^2, {ca['spp']} spp, runs interleaved): "
+                  f"`path` {c['path']:.1f} ms, `sdf_path` on the SDF box {c['sdf_path']:.1f} "
+                  f"(x{c['sdf_path'] / c['path']:.2f}), the same with Mitsuba's own call for "
+                  f"the native interactions forced {forced:.1f} (x{forced / c['path']:.2f})."]
     g = r["gradient"]
     lines += ["", f"## Gradients ({g['res']}^2 sphere, `sdf_phong`, derivative of the image mean "
               f"with respect to `{g['param']}`)", "",
