@@ -280,6 +280,18 @@ def _sum_per_ray(value, r, m):
     return out
 
 
+def _camera_jacobian(sensor, pos, time):
+    """The sensor's detached rays through film positions ``pos`` and their Jacobian columns
+    (d origin / du, d direction / du: finite differences of step ``H_JAC`` pixels)."""
+    with dr.suspend_grad():
+        r0 = _rays(sensor, pos, time)
+        rx = _rays(sensor, pos + mi.Vector2f(H_JAC, 0.0), time)
+        ry = _rays(sensor, pos + mi.Vector2f(0.0, H_JAC), time)
+        jo = ((rx.o - r0.o) / H_JAC, (ry.o - r0.o) / H_JAC)
+        jd = ((rx.d - r0.d) / H_JAC, (ry.d - r0.d) / H_JAC)
+        return mi.Ray3f(dr.detach(r0.o), dr.detach(r0.d)), jo, jd
+
+
 def reparameterise(scene, sensor, pos, time, settings):
     """Attached film positions u = pos + V - detach(V) and the Jacobian weight
     1 + div V - detach(div V) (primal values pos and 1), or (pos, 1) where no SDF parameter
@@ -289,13 +301,8 @@ def reparameterise(scene, sensor, pos, time, settings):
         return pos, mi.Float(1.0)
     pos = dr.detach(pos)
     if settings.warp_grid > 0:
-        return _grid_warp(pairs, sensor, pos, settings, settings.warp_grid)
-    with dr.suspend_grad():
-        r0 = _rays(sensor, pos, time)
-        rx = _rays(sensor, pos + mi.Vector2f(H_JAC, 0.0), time)
-        ry = _rays(sensor, pos + mi.Vector2f(0.0, H_JAC), time)
-    jo = ((rx.o - r0.o) / H_JAC, (ry.o - r0.o) / H_JAC)
-    jd = ((rx.d - r0.d) / H_JAC, (ry.d - r0.d) / H_JAC)
+        return _grid_warp(pairs, sensor, pos, settings)
+    _, jo, jd = _camera_jacobian(sensor, pos, time)
     dr.eval(jo, jd)   # gathered below: stored in one kernel
     # The four evaluations u +- h ex, u +- h ey in one wide array (the Jacobian of u for all:
     # it varies slowly).
@@ -314,7 +321,7 @@ def reparameterise(scene, sensor, pos, time, settings):
     return pos + V, 1.0 + div
 
 
-def _grid_warp(pairs, sensor, pos, settings, g):
+def _grid_warp(pairs, sensor, pos, settings):
     """u and the Jacobian weight from the field at the nodes of a grid of spacing g pixels
     over the film's sample positions (crop and border), interpolated bilinearly; the
     divergence is the interpolant's, so that the Jacobian is exactly that of the field used.
@@ -328,6 +335,7 @@ def _grid_warp(pairs, sensor, pos, settings, g):
     stencil's derivative at g 0.5, 0.25, 0.125, 0.0625. The sensor's rays do not depend on
     the time in Mitsuba 3.9.1 (no animated transforms): the nodes' rays are those of the
     shutter's middle."""
+    g = settings.warp_grid
     film = sensor.film()
     border = film.rfilter().border_size() if film.sample_border() else 0
     lo = mi.ScalarVector2f(film.crop_offset()) - border
@@ -338,15 +346,9 @@ def _grid_warp(pairs, sensor, pos, settings, g):
                          f"film, more than {GRID_MAX}: use a larger spacing (or 0, the "
                          "per-sample field)")
     k = dr.arange(mi.UInt32, nx * ny)
-    with dr.suspend_grad():
-        nodes = lo + g * mi.Vector2f(mi.Float(k % nx), mi.Float(k // nx))
-        time = mi.Float(sensor.shutter_open() + 0.5 * sensor.shutter_open_time())
-        r0 = _rays(sensor, nodes, time)
-        rx = _rays(sensor, nodes + mi.Vector2f(H_JAC, 0.0), time)
-        ry = _rays(sensor, nodes + mi.Vector2f(0.0, H_JAC), time)
-        jo = ((rx.o - r0.o) / H_JAC, (ry.o - r0.o) / H_JAC)
-        jd = ((rx.d - r0.d) / H_JAC, (ry.d - r0.d) / H_JAC)
-        ray = mi.Ray3f(dr.detach(r0.o), dr.detach(r0.d))
+    nodes = lo + g * mi.Vector2f(mi.Float(k % nx), mi.Float(k // nx))
+    time = mi.Float(sensor.shutter_open() + 0.5 * sensor.shutter_open_time())
+    ray, jo, jd = _camera_jacobian(sensor, nodes, time)
     Vn = _field(pairs, ray, jo, jd, settings.warp_points, settings.warp_epsilon,
                 refine=settings.warp_refine)
     with dr.suspend_grad():
