@@ -47,8 +47,12 @@ def _kernels(rows, mine, peer):
     return (f" Its kernels take x{a['kernel_ms'] / b['kernel_ms']:.2f} the peer's "
             f"({a['kernel_ms']:.2f} against {b['kernel_ms']:.2f} ms, Dr.Jit's kernel history); "
             f"the rest of the frame, {a['ms'] - a['kernel_ms']:.2f} against "
-            f"{b['ms'] - b['kernel_ms']:.2f} ms, is tracing in Python and launching (mitsdf's "
-            "query is Python, traced on every frame; Mitsuba's shapes are traced in C++).")
+            f"{b['ms'] - b['kernel_ms']:.2f} ms, is tracing in Python and launching.")
+
+
+# Why an SDF shape's frame traces longer than a native one's (the sphere notes).
+TRACED_IN_PYTHON = (" mitsdf's query is Python, traced on every frame; Mitsuba's shapes are "
+                    "traced in C++.")
 
 
 def _alone(ca):
@@ -57,8 +61,8 @@ def _alone(ca):
     c = ca["ms"]
     return (f" With each scene alone in a process (\"Path tracing\" below) `sdf_path` took "
             f"x{c['sdf_path'] / c['path']:.2f} `path` with the lookup and "
-            f"x{c[FORCED] / c['path']:.2f} with Mitsuba's call forced: the lookup is "
-            "the gap, the rest what a Python path tracer costs (`prb` above).")
+            f"x{c[FORCED] / c['path']:.2f} with Mitsuba's call forced (the lookup's cost: "
+            f"x{c['sdf_path'] / c[FORCED]:.2f}).")
 
 
 def missed(r):
@@ -72,7 +76,8 @@ def missed(r):
         ratio = t["sphere time / analytic"]["value"]
         notes.append(f"- The SDF sphere takes x{ratio:.2f} the analytic sphere's time in its "
                      "closed form (one float64 quadratic, as Mitsuba's sphere solves, plus "
-                     "mitsdf's own normal and uv)." + _kernels(p, "sdf", "analytic"))
+                     "mitsdf's own normal and uv)." + _kernels(p, "sdf", "analytic")
+                     + TRACED_IN_PYTHON)
     n0 = sphere.get("newton_steps=0")
     extra = (f" Without Newton polishing it takes {n0['ms']:.1f} ms "
              f"(x{n0['ms'] / p['analytic']['ms']:.2f}) but p99 dt/t rises from "
@@ -128,7 +133,7 @@ def missed(r):
                      f"a native shape casts a hard shadow, one ray test ({native:.1f} ms); the "
                      "closed-form hit itself is at x{0:.2f}.".format(
                          t["sphere time / analytic"]["value"])
-                     + _kernels(p, "sdf_soft", "analytic_soft"))
+                     + _kernels(p, "sdf_soft", "analytic_soft") + TRACED_IN_PYTHON)
     wc = t.get("warp gradient / plain gradient, cheapest setting within 2% error")
     we = t.get("warp error at the default settings")
     if (wc and not wc["met"]) or (we and not we["met"]):
