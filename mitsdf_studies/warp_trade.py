@@ -35,7 +35,9 @@ def _weights(res):
     return ((0.3 + xx) * (1.0 + 0.3 * np.cos(2.0 * yy)))[..., None] * np.array([1.0, 0.8, 0.6])
 
 
-def _scene(res, **integrator):
+def _scene(res, film=None, **integrator):
+    """The workload at res^2 with the integrator properties ``integrator`` and the film
+    properties ``film`` (a border, a crop window) over its defaults."""
     T = mi.ScalarTransform4f
     return mi.load_dict({
         "type": "scene",
@@ -47,8 +49,14 @@ def _scene(res, **integrator):
         "sensor": {"type": "perspective", "fov": 35,
                    "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
                    "film": {"type": "hdrfilm", "width": res, "height": res,
-                            "pixel_format": "rgb", "rfilter": {"type": "gaussian"}},
+                            "pixel_format": "rgb", "rfilter": {"type": "gaussian"},
+                            **(film or {})},
                    "sampler": {"type": "independent", "sample_count": SPP}}})
+
+
+def _warp_scene(res, points, refine, epsilon, grid):
+    return _scene(res, warp=True, warp_points=points, warp_refine=refine, warp_epsilon=epsilon,
+                  warp_grid=grid)
 
 
 def _finite_difference(res, weights):
@@ -128,9 +136,7 @@ def run(res=48, runs=5, tiny=False, progress=lambda s: None):
                  "derivative": plain, "rel_error": abs(plain - fd) / abs(fd),
                  "forward_ms": plain_fwd, "reverse_ms": plain_rev})
     for p, n, e, g in configs:
-        value, fwd_ms, rev_ms = _derivatives(
-            _scene(res, warp=True, warp_points=p, warp_refine=n, warp_epsilon=e, warp_grid=g),
-            weights, runs)
+        value, fwd_ms, rev_ms = _derivatives(_warp_scene(res, p, n, e, g), weights, runs)
         rows.append({"warp": True, "points": p, "refine": n, "epsilon": e, "grid": g,
                      "derivative": value, "rel_error": abs(value - fd) / abs(fd),
                      "forward_ms": fwd_ms, "reverse_ms": rev_ms,
@@ -151,9 +157,8 @@ def _interleaved(res, weights, row, runs):
     the machine's load drifting between the table's rows."""
     from mitsdf_studies.timing import timed_together
     plain = _gradient_renders(_scene(res), weights, {})
-    warp = _gradient_renders(_scene(res, warp=True, warp_points=row["points"],
-                                    warp_refine=row["refine"], warp_epsilon=row["epsilon"],
-                                    warp_grid=row["grid"]), weights, {})
+    warp = _gradient_renders(_warp_scene(res, row["points"], row["refine"], row["epsilon"],
+                                         row["grid"]), weights, {})
     ms = timed_together({"plain forward": plain[0], "plain reverse": plain[1],
                          "warp forward": warp[0], "warp reverse": warp[1]}, runs)
     return {"setting": {k: row[k] for k in ("points", "refine", "epsilon", "grid")},

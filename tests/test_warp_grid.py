@@ -67,23 +67,12 @@ def test05_the_grid_covers_a_film_border_and_a_crop_window(border, crop):
     nodes placed from the film's origin instead of the crop offset (the field lands pixels
     away from the silhouette); a border left out only leaves its samples extrapolated, which
     this scene, whose sphere stays clear of the border, cannot see."""
-    T = mi.ScalarTransform4f
-    film = {"type": "hdrfilm", "width": RES, "height": RES, "pixel_format": "rgb",
-            "rfilter": {"type": "gaussian"}, "sample_border": border}
+    film = {"sample_border": border}
     if crop:
         film.update(crop_offset_x=8, crop_offset_y=4, crop_width=32, crop_height=36)
     w = WEIGHTS[:36, :32] if crop else WEIGHTS
 
     def derivative(grid):
-        sc = mi.load_dict({
-            "type": "scene",
-            "integrator": {"type": "sdf_phong", "shadows": "none", "ambient": [1.0, 1.0, 1.0],
-                           "warp": True, "warp_grid": grid},
-            "s": {"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
-                  "distort_alpha": 4.0, "distort_beta": wt.BETA},
-            "sensor": {"type": "perspective", "fov": 35, "film": film,
-                       "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
-                       "sampler": {"type": "independent", "sample_count": wt.SPP}}})
-        return image_derivatives.forward(sc, KEY, w, wt.SEED)
+        return image_derivatives.forward(_scene(grid, film=film), KEY, w, wt.SEED)
     per_sample, grid = derivative(0.0), derivative(0.25)
     assert abs(grid - per_sample) <= 0.01 * abs(per_sample), (grid, per_sample)
