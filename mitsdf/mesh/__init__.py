@@ -1,0 +1,19 @@
+"""mitsdf.mesh: SDF shapes out as triangle meshes (issue 27, its first part).
+
+This room holds the mesher (``mitsdf.mesh.extract``: the world field of a scene's SDF shapes
+evaluated with Dr.Jit near the surface only, marching cubes, vertices moved onto the zero set)
+and the mesh writers (``mitsdf.mesh.files``: binary PLY with per-vertex normals, OBJ, binary
+STL, written atomically). ``mitsdf mesh`` (mitsdf/cli.py) is the command-line face.
+
+It may import mitsdf's shape layer (``mitsdf.shape_record``, ``mitsdf.query``) but nothing
+from ``plugins/`` nor the integrators: a shape is meshed from its ``ShapeRecord`` alone.
+
+    import mitsuba as mi; mi.set_variant("llvm_ad_rgb"); import mitsdf, mitsdf.mesh
+    v, f = mitsdf.mesh.mesh(mi.load_file("scene.xml"), step=0.01)
+    mitsdf.mesh.write("out.ply", v, f)
+"""
+
+from mitsdf.mesh.extract import Field, field, mesh
+from mitsdf.mesh.files import FORMATS, write
+
+__all__ = ["mesh", "field", "Field", "write", "FORMATS"]
