@@ -1,4 +1,5 @@
-"""The mitsdf command line: ``mitsdf render`` (and ``mitsdf bench``, ``mitsdf doctor``).
+"""The mitsdf command line: ``mitsdf render`` (and ``mitsdf mesh``, ``mitsdf bench``,
+``mitsdf doctor``).
 
     mitsdf render SCENE.xml -o OUT.png|.exr|.mp4|.gif|shot_%04d.png [--spp N] [--time T]
                   [--frames A:B:STEP] [-D name=EXPR ...] [--fps 24] [--resume]
@@ -84,7 +85,101 @@ def build_parser():
     b.add_argument("--out", required=True, metavar="DIR",
                    help="folder for README.md, results.json and pareto.png (docs/bench)")
     sub.add_parser("doctor", help="check the installation (LLVM, variants)")
+    m = sub.add_parser("mesh", help="mesh a scene's SDF shapes to PLY, OBJ or STL (mitsdf.mesh)")
+    m.add_argument("scene")
+    m.add_argument("-o", "--output", required=True)
+    grid = m.add_mutually_exclusive_group()
+    grid.add_argument("--step", type=float, help="grid spacing, world units")
+    grid.add_argument("--resolution", type=int,
+                      help="cells along the longest side of the bounding box (128)")
+    m.add_argument("--shape", metavar="ID", help="mesh only the SDF shape with this id")
+    m.add_argument("--box", type=parse_box, metavar="x0,y0,z0,x1,y1,z1",
+                   help="the region meshed, the solid cut to it (needed for a plane); "
+                        "--box=-1,... when it starts with a minus")
+    m.add_argument("-D", dest="defines", action="append", default=[], type=parse_define,
+                   metavar="name=VALUE", help="fill $name in the XML")
+    m.add_argument("--variant", default="llvm_ad_rgb")
+    m.add_argument("--quiet", action="store_true", help="no progress on stderr")
     return p
+
+
+def parse_box(text):
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 6:
+        raise CLIError(f"--box must be six numbers x0,y0,z0,x1,y1,z1 (got {text!r})")
+    return v[:3], v[3:]
+
+
+def mesh_command(args):
+    """``mitsdf mesh``: every argument checked before the scene loads; the scene's integrator
+    does not matter (a mesh is no render), so the scene is loaded without that check."""
+    import os
+    from mitsdf.scene_file import refuse_instanced_sdf
+    if os.path.splitext(args.output)[1].lower() not in (".ply", ".obj", ".stl"):
+        raise CLIError(f"cannot write {args.output!r}: the extension must be .ply, .obj or .stl")
+    if args.step is not None and not args.step > 0:
+        raise CLIError(f"--step must be > 0 (got {args.step:g})")
+    if args.resolution is not None and args.resolution < 2:
+        raise CLIError(f"--resolution must be >= 2 (got {args.resolution})")
+    check_output(args.output)
+    if not os.path.isfile(args.scene):
+        raise CLIError(f"{args.scene}: no such file")
+    import xml.etree.ElementTree as ET
+    try:
+        refuse_instanced_sdf(ET.parse(args.scene).getroot(), args.scene)
+    except ET.ParseError as e:
+        raise CLIError(f"{args.scene}:{e.position[0]}:{e.position[1]}: malformed XML") from None
+    import mitsdf
+    mitsdf.register(args.variant)
+    import mitsuba as mi
+    import mitsdf.mesh
+    try:
+        scene = mi.load_file(args.scene, **dict(args.defines))
+    except Exception as e:
+        raise SceneFileError(summarise_error(e)) from None
+    progress = None if args.quiet else _mesh_progress()
+    try:
+        v, f, n = mitsdf.mesh.mesh(scene, step=args.step, resolution=args.resolution,
+                                   shape_id=args.shape, box=args.box, progress=progress,
+                                   normals=True)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+    finally:
+        if progress is not None:
+            progress.done()
+    mitsdf.mesh.write(args.output, v, f, n)
+    if not args.quiet:
+        sys.stderr.write(f"mitsdf mesh: {len(v)} vertices, {len(f)} triangles\n")
+    print(args.output)
+    return 0
+
+
+def _mesh_progress():
+    """progress(fraction, stage) on stderr once the mesh has taken a second: a bar redrawn in
+    place on a terminal, otherwise one line per finished stage."""
+    import time
+    start = time.monotonic()
+    tty = sys.stderr.isatty()
+    shown = [False]
+
+    def progress(fraction, stage):
+        if time.monotonic() - start < 1.0 or (not tty and fraction < 1.0):
+            return
+        bar = "#" * int(30 * fraction)
+        sys.stderr.write(f"{chr(13) if tty else ''}mitsdf mesh: {stage:8s} [{bar:30s}] "
+                         f"{100 * fraction:3.0f}%{'' if tty else chr(10)}")
+        sys.stderr.flush()
+        shown[0] = tty
+
+    def done():
+        if shown[0]:
+            sys.stderr.write("\n")
+
+    progress.done = done
+    return progress
 
 
 def check_output(path):
@@ -173,6 +268,8 @@ def main(argv=None):
         args = build_parser().parse_args(argv)
         if args.command == "render":
             return render_command(args)
+        if args.command == "mesh":
+            return mesh_command(args)
         if args.command == "bench":
             import mitsuba as mi
             mi.set_variant("llvm_ad_rgb")

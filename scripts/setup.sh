@@ -2,7 +2,7 @@
 # Set up mitsdf on a fresh Debian 12 machine (root) or re-check an existing set-up quickly.
 # - a libLLVM that Dr.Jit can use (>= 16; Debian 12's default 14/15 cannot: see mitsdf/llvm.py)
 # - a virtual environment .venv with mitsdf installed (editable) and every extra (test, video,
-#   cluster), so that both README commands give the whole package
+#   cluster, mesh), so that both README commands give the whole package
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -30,7 +30,7 @@ stamp=.venv/.mitsdf-setup
 want=$(sha256sum pyproject.toml | cut -d' ' -f1)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     echo "setup: installing mitsdf and its dependencies into .venv"
-    if ! .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test,video,cluster]' \
+    if ! .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test,video,cluster,mesh]' \
             > .venv/pip.log 2>&1; then
         cat .venv/pip.log
         exit 1
