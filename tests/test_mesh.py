@@ -1,0 +1,314 @@
+"""mitsdf.mesh and ``mitsdf mesh`` (issue 27): meshes measured against float64 closed forms
+written here in NumPy, never against mitsdf's own field. Watertight: every edge in exactly
+two faces, once each way (consistent winding); outward: the signed volume is the solid's;
+no degenerate face; vertices on the zero set within 1e-3 step."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+import mitsuba as mi
+
+import mitsdf.mesh
+from mitsdf import cli
+
+
+def scene(body):
+    return mi.load_string(f'<scene version="3.0.0">{body}</scene>')
+
+
+def check_closed(v, f):
+    """Watertight, consistently wound, no degenerate face; returns the signed volume."""
+    assert len(f) > 0
+    directed = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    _, counts = np.unique(directed, axis=0, return_counts=True)
+    assert counts.max() == 1, "an edge is used twice the same way: inconsistent winding"
+    undirected = np.sort(directed, axis=1)
+    _, counts = np.unique(undirected, axis=0, return_counts=True)
+    assert np.all(counts == 2), f"edges in {sorted(set(counts.tolist()))} faces, not 2"
+    assert np.all((f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2]))
+    tri = v[f]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    assert area.min() > 0.0
+    return np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0
+
+
+def box64(p, half):
+    q = np.abs(p) - half
+    return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+
+
+def surface_to_mesh(points, v, f):
+    """Distance from each point to the nearest triangle (exact point-triangle distance, over
+    the triangles near the point: those with a vertex within ``reach``)."""
+    tri = v[f]
+    out = np.empty(len(points))
+    for i, p in enumerate(points):
+        near = np.nonzero(np.min(np.linalg.norm(tri - p, axis=2), axis=1) < 0.2)[0]
+        out[i] = min(_point_triangle(p, *tri[j]) for j in near)
+    return out
+
+
+def _point_triangle(p, a, b, c):
+    """Ericson's closest point on triangle abc to p: the distance."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = ab @ ap, ac @ ap
+    if d1 <= 0 and d2 <= 0:
+        return np.linalg.norm(ap)
+    bp = p - b
+    d3, d4 = ab @ bp, ac @ bp
+    if d3 >= 0 and d4 <= d3:
+        return np.linalg.norm(bp)
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0 and d1 >= 0 and d3 <= 0:
+        return np.linalg.norm(p - (a + d1 / (d1 - d3) * ab))
+    cp = p - c
+    d5, d6 = ab @ cp, ac @ cp
+    if d6 >= 0 and d5 <= d6:
+        return np.linalg.norm(cp)
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0 and d2 >= 0 and d6 <= 0:
+        return np.linalg.norm(p - (a + d2 / (d2 - d6) * ac))
+    va = d3 * d6 - d5 * d4
+    if va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return np.linalg.norm(p - (b + w * (c - b)))
+    denom = 1.0 / (va + vb + vc)
+    return np.linalg.norm(p - (a + ab * vb * denom + ac * vc * denom))
+
+
+def test01_sphere_against_its_closed_form():
+    h, r, c = 0.05, 0.8, np.array([0.3, -0.2, 0.1])
+    s = scene(f'<shape type="sdf_sphere" id="s"><float name="radius" value="{r}"/>'
+              f'<point name="center" value="{c[0]}, {c[1]}, {c[2]}"/></shape>')
+    v, f, n = mitsdf.mesh.mesh(s, step=h, normals=True)
+    assert v.dtype == np.float64 and v.shape[1] == 3 and f.shape[1] == 3
+    dist = np.linalg.norm(v - c, axis=1) - r
+    assert np.abs(dist).max() <= 1e-3 * h
+    volume = check_closed(v, f)
+    assert abs(volume / (4.0 / 3.0 * math.pi * r ** 3) - 1.0) < 0.01, volume
+    # The normals are the field's gradient: the radial direction.
+    radial = (v - c) / np.linalg.norm(v - c, axis=1)[:, None]
+    assert np.einsum("ij,ij->i", n, radial).min() > 0.999
+
+
+def test02_box_creases(capsys):
+    """A box: every vertex on a face (float64 box distance), the volume within 1%, and the
+    creases measured: surface points along the edges and the faces, distance to the mesh."""
+    h, half = 0.05, np.array([0.5, 0.3, 0.4])
+    s = scene('<shape type="sdf_box"><vector name="half_extents" value="0.5, 0.3, 0.4"/>'
+              '</shape>')
+    v, f = mitsdf.mesh.mesh(s, step=h)
+    assert np.abs(box64(v, half)).max() <= 1e-3 * h
+    volume = check_closed(v, f)
+    assert abs(volume / np.prod(2 * half) - 1.0) < 0.01, volume
+    rng = np.random.default_rng(1)
+    t = rng.uniform(-1, 1, size=(300, 3))
+    # Points on the 12 edges (two coordinates at +-half) and on the faces (one).
+    edges = t * half
+    k = rng.integers(0, 3, 300)
+    for i in range(300):
+        for a in range(3):
+            if a != k[i]:
+                edges[i, a] = np.sign(edges[i, a]) * half[a]
+    # Face points a step or more from every edge (nearer, the cut crease is what they see).
+    faces = t * (half - h)
+    faces[np.arange(300), k] = np.sign(faces[np.arange(300), k]) * half[k]
+    crease = surface_to_mesh(edges, v, f) / h
+    flat = surface_to_mesh(faces, v, f) / h
+    with capsys.disabled():
+        print(f"\nbox at step {h}: surface-to-mesh distance / step: edges max "
+              f"{crease.max():.3f} (p99 {np.percentile(crease, 99):.3f}), faces max "
+              f"{flat.max():.3f}")
+    # Not on the crease (no dual contouring yet): a crease is cut by at most a step.
+    assert crease.max() < 1.0
+    assert flat.max() < 0.1
+
+
+def test03_union_composite_and_scaled_to_world():
+    """A hard sdf_union of two spheres (overlapping) placed by a to_world that scales by 1.5
+    and translates: vertices on the float64 union, the volume that of two overlapping
+    spheres (the lens formula)."""
+    h = 0.05
+    s = scene('<shape type="sdf_union" id="u">'
+              '<transform name="to_world"><scale value="1.5"/><translate value="0.2, 0, 0"/>'
+              '</transform>'
+              '<shape type="sdf_sphere"><float name="radius" value="0.5"/></shape>'
+              '<shape type="sdf_sphere"><float name="radius" value="0.4"/>'
+              '<point name="center" value="0.6, 0, 0"/></shape></shape>')
+    v, f = mitsdf.mesh.mesh(s, step=h)
+    c1, r1 = np.array([0.2, 0, 0]), 0.75
+    c2, r2 = np.array([0.2 + 0.9, 0, 0]), 0.6
+    dist = np.minimum(np.linalg.norm(v - c1, axis=1) - r1, np.linalg.norm(v - c2, axis=1) - r2)
+    assert np.abs(dist).max() <= 1e-3 * h
+    d = 0.9
+    lens = math.pi * (r1 + r2 - d) ** 2 * (d * d + 2 * d * (r1 + r2) - 3 * (r1 - r2) ** 2) \
+        / (12 * d)
+    exact = 4.0 / 3.0 * math.pi * (r1 ** 3 + r2 ** 3) - lens
+    assert abs(check_closed(v, f) / exact - 1.0) < 0.01
+
+
+def test04_scaled_sphere_and_several_shapes():
+    """A to_world with a non-uniform scale (an ellipsoid from a sphere) beside a box: every
+    SDF shape of the scene, in world space; the ellipsoid's vertices satisfy its implicit
+    equation (a float64 check of the shape, not of a distance)."""
+    h = 0.04
+    s = scene('<shape type="sdf_sphere" id="e"><float name="radius" value="1"/>'
+              '<transform name="to_world"><scale value="0.6, 0.3, 0.4"/></transform></shape>'
+              '<shape type="sdf_box" id="b"><vector name="half_extents" value="0.2, 0.2, 0.2"/>'
+              '<point name="center" value="2, 0, 0"/></shape>')
+    v, f = mitsdf.mesh.mesh(s, step=h)
+    check_closed(v, f)
+    ell = v[:, 0] < 1.0
+    assert ell.any() and (~ell).any()
+    e = v[ell] / [0.6, 0.3, 0.4]
+    # |x/a| = 1 + delta: the point is (1 + delta) times one of the ellipsoid's, whose norm
+    # is at most the largest semi-axis, so its distance is at most delta * 0.6.
+    assert np.abs(np.linalg.norm(e, axis=1) - 1.0).max() * 0.6 <= 1e-3 * h
+    assert np.abs(box64(v[~ell] - [2, 0, 0], np.array([0.2] * 3))).max() <= 1e-3 * h
+    # One shape by id, and resolution instead of step.
+    v2, f2 = mitsdf.mesh.mesh(s, resolution=20, shape_id="b")
+    assert np.abs(box64(v2 - [2, 0, 0], np.array([0.2] * 3))).max() <= 1e-3 * 0.4 / 20 * 1.1
+    check_closed(v2, f2)
+
+
+def test05_refusals():
+    s = scene('<shape type="sdf_sphere" id="s"/><shape type="sdf_plane" id="floor">'
+              '<float name="offset" value="-1"/></shape>')
+    with pytest.raises(ValueError, match="sdf_plane 'floor' is unbounded"):
+        mitsdf.mesh.mesh(s, step=0.1)
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="step must be"):
+            mitsdf.mesh.mesh(s, step=bad, shape_id="s")
+    with pytest.raises(ValueError, match="no SDF shape with id 'nope'"):
+        mitsdf.mesh.mesh(s, step=0.1, shape_id="nope")
+    with pytest.raises(ValueError, match="no SDF shape"):
+        mitsdf.mesh.mesh(scene('<shape type="sphere"/>'), step=0.1)
+    for msg in (str(e) for e in _errors(s)):
+        assert "\n" not in msg
+
+
+def _errors(s):
+    out = []
+    for kw in ({"step": 0.1}, {"step": -1.0, "shape_id": "s"}, {"step": 0.1, "shape_id": "x"}):
+        try:
+            mitsdf.mesh.mesh(s, **kw)
+        except ValueError as e:
+            out.append(e)
+    assert len(out) == 3
+    return out
+
+
+def test06_plane_in_a_box_is_a_closed_slab():
+    """With a box the plane is cut to it: a closed slab from the box's floor to the plane."""
+    h = 0.1
+    s = scene('<shape type="sdf_plane" id="floor"><float name="offset" value="-0.5"/>'
+              '</shape>')
+    v, f = mitsdf.mesh.mesh(s, step=h, box=((-1, -1, -1), (1, 1, 1)))
+    # The slab's 12 edges are creases cut by the mesh: 1.1% of the volume at this step.
+    assert abs(check_closed(v, f) / (2 * 2 * 0.5) - 1.0) < 0.02
+    top = v[:, 1] > -0.9
+    assert np.abs(v[top & (np.abs(v[:, 0]) < 0.9) & (np.abs(v[:, 2]) < 0.9), 1] + 0.5).max() \
+        <= 1e-3 * h
+
+
+def run(capsys, *args):
+    code = cli.main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+SPHERE = ('<?xml version="1.0"?><scene version="3.0.0"><shape type="sdf_sphere" id="ball">'
+          '<float name="radius" value="0.5"/></shape><shape type="sdf_plane" id="floor">'
+          '<float name="offset" value="-0.5"/></shape></scene>')
+
+
+def read_ply(path):
+    data = open(path, "rb").read()
+    head, body = data.split(b"end_header\n", 1)
+    lines = head.decode("ascii").splitlines()
+    assert lines[:2] == ["ply", "format binary_little_endian 1.0"]
+    nv = int(next(ln for ln in lines if ln.startswith("element vertex")).split()[-1])
+    nf = int(next(ln for ln in lines if ln.startswith("element face")).split()[-1])
+    props = [ln.split()[-1] for ln in lines if ln.startswith("property float")]
+    v = np.frombuffer(body[:nv * 4 * len(props)], "<f4").reshape(nv, len(props))
+    rec = np.frombuffer(body[nv * 4 * len(props):], dtype=[("n", "u1"), ("i", "<i4", (3,))])
+    assert len(rec) == nf and np.all(rec["n"] == 3)
+    return props, v, rec["i"].astype(np.int64)
+
+
+def test07_cli_writes_ply_obj_stl(tmp_path, capsys):
+    xml = tmp_path / "s.xml"
+    xml.write_text(SPHERE)
+    out = tmp_path / "ball.ply"
+    code, stdout, err = run(capsys, "mesh", xml, "-o", out, "--step", "0.05", "--shape", "ball")
+    assert code == 0, err
+    assert stdout.strip() == str(out)
+    props, data, faces = read_ply(out)
+    assert props == ["x", "y", "z", "nx", "ny", "nz"]
+    v, n = data[:, :3].astype(np.float64), data[:, 3:].astype(np.float64)
+    assert np.abs(np.linalg.norm(v, axis=1) - 0.5).max() <= 1e-3 * 0.05 + 1e-6
+    assert np.einsum("ij,ij->i", n, v / np.linalg.norm(v, axis=1)[:, None]).min() > 0.999
+    check_closed(v, faces)
+    assert not [p for p in os.listdir(tmp_path) if p.endswith(".part")]
+    # The whole scene within a box (the plane cut to it), to OBJ and STL.
+    for ext in ("obj", "stl"):
+        path = tmp_path / f"all.{ext}"
+        code, _, err = run(capsys, "mesh", xml, "-o", path, "--resolution", "16", "--quiet",
+                           "--box=-1,-1,-1,1,1,1")
+        assert code == 0, err
+        assert path.stat().st_size > 0
+    stl = (tmp_path / "all.stl").read_bytes()
+    assert len(stl) == 84 + 50 * int(np.frombuffer(stl[80:84], "<u4")[0])
+    obj = (tmp_path / "all.obj").read_text().splitlines()
+    assert any(ln.startswith("v ") for ln in obj) and any(ln.startswith("f ") for ln in obj)
+
+
+def test08_cli_bad_input_exit_2_and_no_file(tmp_path, capsys):
+    xml = tmp_path / "s.xml"
+    xml.write_text(SPHERE)
+    out = tmp_path / "m.ply"
+    cases = [
+        (["--step", "0.1"], "unbounded"),                   # the plane, no --box
+        (["--step", "0", "--shape", "ball"], "--step"),
+        (["--step", "-0.5", "--shape", "ball"], "--step"),
+        (["--step", "0.1", "--shape", "nope"], "no SDF shape with id 'nope'"),
+        (["--step", "0.1", "--resolution", "8"], "not allowed with"),
+        (["--box", "1,2,3"], "--box must be six numbers"),
+    ]
+    for extra, words in cases:
+        code, _, err = run(capsys, "mesh", xml, "-o", out, *extra)
+        assert code == 2, (extra, err)
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("mitsdf: error:") and words in lines[0], \
+            (extra, err)
+        assert os.listdir(tmp_path) == ["s.xml"], (extra, os.listdir(tmp_path))
+    for target, words in ((tmp_path / "m.png", "extension"),
+                          (tmp_path / "nofolder" / "m.ply", "does not exist")):
+        code, _, err = run(capsys, "mesh", xml, "-o", target, "--shape", "ball")
+        assert code == 2 and words in err, err
+    code, _, err = run(capsys, "mesh", tmp_path / "missing.xml", "-o", out)
+    assert code == 2 and "no such file" in err
+    empty = tmp_path / "empty.xml"
+    empty.write_text('<scene version="3.0.0"><shape type="sphere"/></scene>')
+    code, _, err = run(capsys, "mesh", empty, "-o", out)
+    assert code == 2 and "no SDF shape" in err
+    assert not out.exists()
+
+
+def test09_writer_leaves_nothing_half_written(tmp_path, monkeypatch):
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+    f = np.array([[0, 1, 2]])
+    from mitsdf.mesh import files
+
+    def broken(out, *a):
+        out.write(b"half")
+        raise OSError("disk full")
+    monkeypatch.setattr(files, "_ply", broken)
+    with pytest.raises(OSError, match="disk full"):
+        mitsdf.mesh.write(str(tmp_path / "x.ply"), v, f)
+    assert os.listdir(tmp_path) == []
+    with pytest.raises(ValueError, match="extension"):
+        mitsdf.mesh.write(str(tmp_path / "x.dae"), v, f)
