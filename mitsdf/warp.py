@@ -63,10 +63,23 @@ emitters (point, spot, directional: their shadow edges need a warp in the shadin
 in the sample), a textured emitter's radiance along d' (evaluated at d). Cost: two more
 fields of four rays per sample, and one attached intersection.
 
+Several shapes (``_sdf_pairs``, ``_hidden``). The field sums the points of every SDF shape
+with gradients enabled and, for their weights only, of every static SDF shape whose box
+overlaps one of theirs: a static outline holds the field to 0 where it is. A point inside
+another shape's solid has no weight (an outline there cannot be seen), falling smoothly
+to 0 over a depth E. The direction fields' points start ``NEAR`` times a shape's box from
+the shading point (an edge through the shading point, at a crease, moves without bound in
+the sphere of directions). Measured on ``mitsdf_studies.overlap_derivatives`` (a sphere sunk
+into a box, a torus beside a box, boxes overlapping): within 6% of finite differences
+where the first two had been off by factors of 10 to 90 with single samples of 1e5.
+
 Limits: the level-set motion is the silhouette's motion only where the surface is smooth: at
-sharp edges (sdf_box) the warp is biased (measured: -15% on a box's half extent); box-bounded
-shapes only (planes take no part); points are not cut at the first hit, so
-a silhouette hidden behind another shape still warps the pixels in front of it (biased where a
+sharp edges (sdf_box) the warp is biased (measured: -15% on a box's half extent), and a
+crease where two shapes meet is not differentiated (its motion is no level set's: biased
+where the crease is an edge of the image, e.g. between two BSDFs); box-bounded
+shapes only (planes take no part; native shapes neither: their outlines are not held
+still); points are not cut at the first hit, so a silhouette hidden behind another shape
+(not inside it) still warps the pixels in front of it (biased where a
 hidden silhouette lies close to a visible one); pinhole sensors (no aperture); a reconstruction
 filter other than ``box``. Forward and reverse mode. Cost and error against the settings:
 ``docs/bench``, "Warp".
@@ -102,6 +115,15 @@ REFINE_FD = 0.1    # step (of a cell) of the finite differences in the points' N
 # EPS_EM of its grazing point (a bias of 1 / K_EM^3 at most) and tends to 0 beyond.
 K_EM = 4.0
 STORE_MAX = 1 << 27  # the most values (4 per point: ray, t, w k) the field stores (512 MiB)
+# The direction fields' points start NEAR times a shape's grown half diagonal from the ray's
+# origin (``_direction_warp``). Why: where another surface passes through the shading point
+# (the crease of two shapes that interpenetrate), its edge is seen from the origin at a
+# distance t -> 0, moving by v / t in the sphere of directions; the points' Newton steps
+# found that edge at t ~ 0 and single samples of the derivative reached 1e5 (issue 26:
+# d/d radius of a sphere sunk into a box, -5.5 and -0.25 on two seeds against -0.063). The
+# price: edges nearer than that to a shading point are not differentiated (a bias on the
+# few points that close to a crease).
+NEAR = 0.1
 H_EM = 3e-4        # step (radians, in the sphere of directions) of its four evaluations
 
 
@@ -170,12 +192,15 @@ def _local_box(record, o, dw):
             0.5 * GROW * (hi - lo))
 
 
-def _box_span(record, o, dw, maxt):
-    """[t0, t1] of the rays o + t dw (0 <= t <= maxt) inside the record's grown box (empty:
-    t1 <= t0)."""
+def _box_span(record, o, dw, maxt, near=0.0):
+    """[t0, t1] of the rays o + t dw (near s <= t <= maxt, s the world length of the grown
+    box's half diagonal over |dw|) inside the record's grown box (empty: t1 <= t0)."""
     o_l, d_l, mid, half = _local_box(record, o, dw)
     t0, t1 = bounds.clip_box(o_l, d_l, mid - half, mid + half)
-    return dr.maximum(t0, 0.0), dr.minimum(t1, maxt)
+    tmin = 0.0
+    if near > 0.0:
+        tmin = near * dr.norm(record.values["to_world"] @ mi.Vector3f(half)) / dr.norm(dw)
+    return dr.maximum(t0, tmin), dr.minimum(t1, maxt)
 
 
 def _taper(rq):
@@ -190,7 +215,7 @@ def _taper(rq):
     return s.x * s.y * s.z
 
 
-def _field(pairs, ray, jo, jd, points, eps, moving=None, w0=W0, refine=0):
+def _field(pairs, ray, jo, jd, points, eps, moving=None, w0=W0, refine=0, near=0.0):
     """V at the rays ``ray`` (detached; points o + t d, 0 <= t <= maxt, d not necessarily
     normalised), with Jacobian columns jo, jd (d origin / du, d d / du), summed over the
     ``points`` points of each ray and shape. ``moving``: (o, d) attached (primal those of
@@ -212,11 +237,12 @@ def _field(pairs, ray, jo, jd, points, eps, moving=None, w0=W0, refine=0):
     # array evaluates that array alone).
     dr.eval(ray.o, ray.d, maxt, jo, jd, moving)
     with dr.suspend_grad():
-        spans = [_box_span(record, ray.o, ray.d, maxt) for record, _ in pairs]
+        spans = [_box_span(part.record, ray.o, ray.d, maxt, near) for part in pairs]
         dr.eval(spans)
         den = dr.full(mi.Float, w0, m)
         stored = []
-        for (record, arecord), (t0r, t1r) in zip(pairs, spans):
+        for part, (t0r, t1r) in zip(pairs, spans):
+            record, arecord = part.record, part.arecord
             # Only the rays through the box; all of them while a frozen function records
             # (a compressed width would be fixed into its replays).
             ids = dr.arange(mi.UInt32, m) if dr.flag(dr.JitFlag.FreezingScope) else \
@@ -242,7 +268,12 @@ def _field(pairs, ray, jo, jd, points, eps, moving=None, w0=W0, refine=0):
             rq = (q - mid) / half
             taper = _taper(rq)
             w = taper / dr.power(eps + dr.abs(f) + DELTA * dr.square(dr.dot(gw, d)) / g2, 3)
+            if part.others:
+                w *= _hidden(part, dr.fma(dw, t, o), eps)
             w = dr.select(valid, w, 0.0)
+            dr.scatter_add(den, w, r)
+            if arecord is None:   # a static part: its weights only
+                continue
             # The film (or sample space) displacement du with (jo + t jd) du = vel,
             # perpendicular to the ray, for the level set's motion vel = -df gw / g2 per
             # unit df (df the derivative of the distance at the point).
@@ -253,7 +284,6 @@ def _field(pairs, ray, jo, jd, points, eps, moving=None, w0=W0, refine=0):
             r1, r2 = dr.dot(a1, b), dr.dot(a2, b)
             inv = dr.rcp(dr.maximum(m11 * m22 - m12 * m12, 1e-30))
             wk = w * inv * mi.Vector2f(m22 * r1 - m12 * r2, m11 * r2 - m12 * r1)
-            dr.scatter_add(den, w, r)
             stored.append((arecord, r, t, wk))
         # Stored within a budget; beyond it, the attached phase's kernels evaluate the points
         # again (slower, in no more memory than the rays).
@@ -385,10 +415,52 @@ def _mean_and_divergence(V4, n, h):
     return 0.25 * (p[0] + p[1] + p[2] + p[3]), ((p[0].x - p[1].x) + (p[2].y - p[3].y)) / (2.0 * h)
 
 
+class _Part:
+    """A box-bounded SDF shape in the field: its record, the record attached (None: no
+    parameter of it has gradients enabled), its world box grown by GROW, and the other
+    parts whose boxes overlap that (``others``: their solids can hide its points)."""
+
+    def __init__(self, shape):
+        self.record = shape.record
+        self.arecord = attached(shape.record)
+        b = shape.bbox()
+        c, h = 0.5 * (b.max + b.min), 0.5 * GROW * (b.max - b.min)
+        self.lo, self.hi = c - h, c + h
+        self.others = []
+
+    def overlaps(self, other):
+        return all(self.lo[i] <= other.hi[i] and other.lo[i] <= self.hi[i] for i in range(3))
+
+
 def _sdf_pairs(scene):
-    """(record, attached record) of the box-bounded SDF shapes with gradients enabled."""
-    pairs = [(s.record, attached(s.record)) for s in query.sdf_shapes(scene)]
-    return [(r, a) for r, a in pairs if a is not None and r.bound[0] == "box"]
+    """The parts of the field (``_Part``), or [] where no SDF parameter has gradients enabled:
+    the box-bounded SDF shapes with gradients enabled, and those without whose boxes overlap
+    one of theirs. Why the static ones: their silhouettes do not move, and their weights
+    hold the field to 0 there; without them a moving shape's points next to a static
+    outline moved that outline too (measured, issue 26: a torus beside a box, d/d centre
+    +0.032 and -0.015 on two seeds against -0.0058)."""
+    parts = [_Part(s) for s in query.sdf_shapes(scene) if s.record.bound[0] == "box"]
+    moving = [p for p in parts if p.arecord is not None]
+    parts = [p for p in parts if p.arecord is not None or any(p.overlaps(m) for m in moving)]
+    for p in parts:
+        p.others = [q for q in parts if q is not p and p.overlaps(q)]
+    return parts if moving else []
+
+
+def _hidden(part, x, eps):
+    """The factor of the points x (world) of ``part`` that lie inside another part's solid:
+    0 there (no outline inside a solid can be seen), 1 outside every other solid, a smooth
+    step over a depth eps. Why: a sphere's outline inside a box it is sunk into had the
+    largest weights of the rays there, and moved the box's outline next to it."""
+    s = mi.Float(1.0)
+    for other in part.others:
+        rec = other.record
+        q = rec.values["to_local"] @ x - rec.values["center"]
+        lo, hi = rec.bound[1], rec.bound[2]
+        inside = dr.all((q >= lo) & (q <= hi))
+        a = dr.clip(1.0 + rec.local_distance(q) / eps, 0.0, 1.0)
+        s *= dr.select(inside, a * a * (3.0 - 2.0 * a), 1.0)
+    return s
 
 
 def _direction_warp(integ, pairs, si, si_att, d, dist, infinite, moving_d=None):
@@ -414,7 +486,7 @@ def _direction_warp(integ, pairs, si, si_att, d, dist, infinite, moving_d=None):
     eps = integ.settings.warp_shadow_epsilon
     moving = None if moving_d is None else (o_att, moving_d(o_att, o4, d4, dist4, inf4))
     V4 = _field(pairs, ray4, (zero, zero), (e1_4, e2_4), integ.settings.warp_points, eps,
-                moving, 1.0 / (K_EM * eps) ** 3, integ.settings.warp_refine)
+                moving, 1.0 / (K_EM * eps) ** 3, integ.settings.warp_refine, NEAR)
     V, div = _mean_and_divergence(V4, n, H_EM)
     return V.x * e1 + V.y * e2, 1.0 + div
 

@@ -1,0 +1,151 @@
+"""Warp derivatives where SDF shapes' bounding boxes overlap (issue 26): fixed scenes of two
+shapes, the derivative of sum(image * W) by forward mode against central differences of the
+same renders (same seed on both sides), each over two seeds.
+
+    python -m mitsdf_studies.overlap_derivatives [--spp 256] [--fd-spp 1024] [--refine 1]
+
+Scenes (``CASES``): a sphere and a box that interpenetrate (d/d sphere radius), a torus
+beside a box with overlapping boxes (d/d torus centre x), a sphere inside a torus ring, a
+sphere with a box far away. ``tests/test_overlap_derivatives.py`` checks them at a smaller
+size.
+"""
+
+import argparse
+import statistics
+import sys
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+RES = 48
+
+
+def weights(res=RES):
+    yy, xx = np.mgrid[0:res, 0:res] / res
+    return ((0.3 + xx) * (1.0 + 0.3 * np.cos(2.0 * yy)))[..., None] * np.array([1.0, 0.8, 0.6])
+
+
+def _diffuse(v):
+    return {"type": "diffuse", "reflectance": {"type": "rgb", "value": v}}
+
+
+# name -> (shapes, key, FD step)
+CASES = {
+    "interpenetrating": ({
+        "a": {"type": "sdf_sphere", "radius": 0.4, "center": [0.0, 0.0, 0.0],
+              "bsdf": _diffuse([0.7, 0.3, 0.2])},
+        # One BSDF for both: the crease where they meet is then no edge of colour (the warp
+        # differentiates silhouettes, not creases: a moving crease between two BSDFs is
+        # the documented bias of ``mitsdf.warp``).
+        "b": {"type": "sdf_box", "center": [0.55, 0.1, 0.0], "half_extents": [0.3, 0.3, 0.3],
+              "bsdf": _diffuse([0.7, 0.3, 0.2])}}, "a.radius", 2e-2),
+    "torus_beside_box": ({
+        "a": {"type": "sdf_torus", "major_radius": 0.45, "minor_radius": 0.15,
+              "center": [-0.35, 0.0, 0.0],
+              "rotate_x": 60,
+              "bsdf": _diffuse([0.7, 0.3, 0.2])},
+        "b": {"type": "sdf_box", "center": [0.45, 0.0, -0.3], "half_extents": [0.3, 0.45, 0.3],
+              "bsdf": _diffuse([0.2, 0.4, 0.7])}}, "a.center", 2e-2),
+    "sphere_in_ring": ({
+        "a": {"type": "sdf_sphere", "radius": 0.3, "center": [0.0, 0.0, 0.0],
+              "bsdf": _diffuse([0.7, 0.3, 0.2])},
+        "b": {"type": "sdf_torus", "major_radius": 0.8, "minor_radius": 0.12,
+              "rotate_x": 70,
+              "bsdf": _diffuse([0.2, 0.4, 0.7])}}, "a.radius", 2e-2),
+    "box_far": ({
+        "a": {"type": "sdf_sphere", "radius": 0.4, "center": [-0.5, 0.0, 0.0],
+              "bsdf": _diffuse([0.7, 0.3, 0.2])},
+        "b": {"type": "sdf_box", "center": [0.8, 0.3, -1.0], "half_extents": [0.2, 0.2, 0.2],
+              "bsdf": _diffuse([0.2, 0.4, 0.7])}}, "a.radius", 2e-2),
+}
+
+
+def scene(case, spp, warp=True, res=RES, integrator="sdf_path", **settings):
+    T = mi.ScalarTransform4f
+    shapes = {}
+    for name, shape in CASES[case][0].items():
+        shape = dict(shape)
+        if "rotate_x" in shape:   # the cases are data, readable before a variant is set
+            shape["to_world"] = T().rotate([1, 0, 0], shape.pop("rotate_x"))
+        shapes[name] = shape
+    integ = ({"type": "sdf_path", "max_depth": 2} if integrator == "sdf_path" else
+             {"type": "sdf_phong", "ambient": {"type": "rgb", "value": 1.0},
+              "shadows": "none"})
+    integ.update(warp=warp, **settings)
+    return mi.load_dict({
+        "type": "scene", "integrator": integ, **shapes,
+        "env": {"type": "constant", "radiance": {"type": "rgb", "value": 1.0}},
+        "sensor": {"type": "perspective", "fov": 35,
+                   "to_world": T().look_at([0.2, 0.6, 4], [0, 0, 0], [0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": res, "height": res,
+                            "pixel_format": "rgb", "rfilter": {"type": "gaussian"}},
+                   "sampler": {"type": "independent", "sample_count": spp}}})
+
+
+def _moved(params, key, base, x):
+    if key.endswith("center"):
+        params[key] = mi.Point3f(base.x + x, base.y, base.z)
+    else:
+        params[key] = base + x
+    params.update()
+
+
+def finite_difference(case, seed, spp, res=RES, integrator="sdf_path"):
+    """(f(+h) - f(-h)) / 2h with one seed on both sides."""
+    _, key, h = CASES[case]
+    sc = scene(case, spp, warp=False, res=res, integrator=integrator)
+    params = mi.traverse(sc)
+    base = type(params[key])(params[key])
+    f = []
+    for x in (h, -h):
+        _moved(params, key, base, x)
+        f.append(np.sum(np.array(mi.render(sc, seed=seed, spp=spp), np.float64) * weights(res)))
+    return (f[0] - f[1]) / (2 * h)
+
+
+def forward(case, seed, spp, res=RES, integrator="sdf_path", **settings):
+    """Forward-mode derivative of sum(image * W) along the case's parameter."""
+    _, key, _ = CASES[case]
+    sc = scene(case, spp, res=res, integrator=integrator, **settings)
+    params = mi.traverse(sc)
+    base = type(params[key])(params[key])
+    theta = mi.Float(0.0)
+    dr.enable_grad(theta)
+    _moved(params, key, base, theta)
+    image = mi.render(sc, params, seed=seed, spp=spp)
+    dr.forward(theta)
+    return float(np.sum(np.array(dr.grad(image), np.float64) * weights(res)))
+
+
+def run(spp=256, fd_spp=1024, seeds=(7, 8), res=RES, cases=tuple(CASES), progress=print,
+        **settings):
+    rows = {}
+    for case in cases:
+        fd = [finite_difference(case, s + 100, fd_spp, res) for s in seeds]
+        ad = [forward(case, s, spp, res, **settings) for s in seeds]
+        rows[case] = {"fd": fd, "warp": ad,
+                      "rel_error": abs(statistics.fmean(ad) - statistics.fmean(fd)) /
+                      abs(statistics.fmean(fd))}
+        progress(f"{case}: warp {ad}, FD {fd}, rel error {rows[case]['rel_error']:.3f}")
+    return rows
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--spp", type=int, default=256)
+    ap.add_argument("--fd-spp", type=int, default=1024)
+    ap.add_argument("--res", type=int, default=RES)
+    ap.add_argument("--refine", type=int, default=None)
+    ap.add_argument("--case", action="append")
+    args = ap.parse_args()
+    mi.set_variant("llvm_ad_rgb")
+    import mitsdf
+    mitsdf.register()
+    settings = {} if args.refine is None else {"warp_refine": args.refine}
+    run(args.spp, args.fd_spp, res=args.res, cases=args.case or tuple(CASES),
+        progress=lambda s: print(s, flush=True), **settings)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
