@@ -51,8 +51,13 @@ OPERATORS = ("union", "intersection", "difference")
 
 
 def smin(a, b, k):
+    """h^2 / (4 k) as h (h / k) / 4, the ratio in [0, 1] and 0 at k = 0 by a select. Why: at
+    k = 0 (a clipped ``smoothness``) the quotient's derivative divides by k^2, which is 0 in
+    float32 even for k clamped to 1e-30: NaN, where the true derivative is 0 (no blend)."""
     h = dr.maximum(k - dr.abs(a - b), 0.0)
-    return dr.minimum(a, b) - h * h / (4.0 * dr.maximum(k, 1e-30))
+    on = k > 0.0
+    ratio = dr.select(on, h / dr.select(on, k, 1.0), 0.0)
+    return dr.minimum(a, b) - 0.25 * h * ratio
 
 
 def fold(op, values, k=None):
