@@ -154,6 +154,7 @@ def run(steps, runs, out, samples):
     with open(peer_py, "w") as fh:
         fh.write(PEER)
     rows = []
+    load = [os.getloadavg()[0]]
     for h in steps:
         ours = os.path.join(work, f"mitsdf_{h}.stl")
         theirs = os.path.join(work, f"sdf_{h}.stl")
@@ -173,19 +174,22 @@ def run(steps, runs, out, samples):
             row["sdf_m"] = measure(theirs, h, surface)
         rows.append(row)
         sys.stderr.write(f"mesh_bench: step {h} done\n")
-    text = report(rows, runs, peer, len(surface))
+    load.append(os.getloadavg()[0])
+    text = report(rows, runs, peer, len(surface), load)
     if out:
         with open(out, "w") as fh:
             fh.write(text)
     print(text)
 
 
-def report(rows, runs, peer, samples):
+def report(rows, runs, peer, samples, load):
     lines = [
         "# Meshes: mitsdf mesh against fogleman/sdf",
         "",
         "Made by `python -m mitsdf_studies.mesh_bench --out docs/bench/meshes.md` on this "
-        "machine's 2 cores (shared with other work while it ran: times are indicative).",
+        f"machine's {os.cpu_count()} cores, load average {load[0]:.1f} at the start and "
+        f"{load[1]:.1f} at the end (other work shared the cores: times are indicative, the "
+        "two tools' runs interleaved so that both saw the same load).",
         "fogleman/sdf's README example, `sphere(1) & box(1.5)` minus `cylinder(0.5)` along x, "
         "y and z; mitsdf: `mitsdf_studies/scenes/mesh_fogleman.xml` (sdf_difference of an "
         "sdf_intersection and three sdf_cylinder). Each side is a whole process writing a "

@@ -186,6 +186,11 @@ def test05_refusals():
         mitsdf.mesh.mesh(s, step=0.1, shape_id="nope")
     with pytest.raises(ValueError, match="no SDF shape"):
         mitsdf.mesh.mesh(scene('<shape type="sphere"/>'), step=0.1)
+    with pytest.raises(ValueError, match="region to mesh is empty"):
+        mitsdf.mesh.mesh(s, step=0.1, shape_id="s", box=((5, 5, 5), (6, 6, 6)))
+    tiny = scene('<shape type="sdf_sphere"><float name="radius" value="0.001"/></shape>')
+    with pytest.raises(ValueError, match="no surface found"):
+        mitsdf.mesh.mesh(tiny, step=0.5)
     for msg in (str(e) for e in _errors(s)):
         assert "\n" not in msg
 

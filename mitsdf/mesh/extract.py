@@ -227,6 +227,9 @@ def mesh(shape_or_scene, step=None, resolution=None, shape_id=None, box=None, pr
         (hi - lo).max() / (resolution or DEFAULT_RESOLUTION))
     vol, origin = _grid(f, lo, hi, h, report)
     verts, faces = _triangles(vol, origin, h)
+    if len(faces) == 0:
+        raise ValueError(f"no surface found at step {h:g}: the shapes miss the box, or are "
+                         "thinner than the step")
     report(0.0, "surface")
     verts, n = _project(f, verts, h)
     report(1.0, "surface")
@@ -268,7 +271,11 @@ def _grid(f, lo, hi, h, report):
 
 
 def _triangles(vol, origin, h):
-    from skimage import measure
+    try:
+        from skimage import measure
+    except ImportError:
+        raise ImportError("mitsdf.mesh needs scikit-image: pip install 'mitsdf[mesh]'") \
+            from None
     if vol.min() >= 0.0 or vol.max() <= 0.0:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
     verts, faces, _, _ = measure.marching_cubes(
