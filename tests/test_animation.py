@@ -4,6 +4,7 @@ frame), numbered frames and videos, atomic writes and --resume, a failing frame.
 
 import os
 
+import keyword
 import math
 
 import drjit as dr
@@ -140,7 +141,7 @@ def _tree(children):
 EXPRESSIONS = st.recursive(_LEAF, _tree, max_leaves=6)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150, deadline=None, derandomize=True, database=None)
 @given(EXPRESSIONS, st.floats(-3, 3), st.integers(0, 500))
 def test02b_allowed_expressions_pass_and_agree_with_python(expr, t, frame):
     text, meaning = expr
@@ -159,12 +160,16 @@ def test02b_allowed_expressions_pass_and_agree_with_python(expr, t, frame):
     assert d.evaluate(t, frame) == [pytest.approx(want, rel=1e-12, abs=1e-12)]
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=100, deadline=None, derandomize=True, database=None)
 @given(EXPRESSIONS, st.from_regex(r"[a-z_][a-z0-9_]{0,6}", fullmatch=True))
 def test02c_any_other_name_is_refused_and_named(expr, name):
     text = expr[0]
     if name in expressions.VARIABLES or name in expressions.NAMES \
             or name in expressions.FUNCTIONS:
+        return
+    if keyword.iskeyword(name):   # "or", "if": syntax, not a name; refused all the same
+        with pytest.raises(ExpressionError):
+            expressions.parse("v", f"({text}) * {name} + t")
         return
     with pytest.raises(ExpressionError, match=f"'{name}' is not allowed"):
         expressions.parse("v", f"({text}) * {name} + t")
