@@ -70,10 +70,25 @@ def blind_part(integrator):
     return f"integrator {name}"
 
 
+def shape_names(shapes):
+    """How messages name ``shapes`` (SDF shapes, in the order given): by id, or, for a shape
+    without one (an XML shape without ``id``), by plugin and index among the unnamed shapes
+    of that plugin, e.g. ``sdf_sphere #0``. Named shapes first, sorted, then the unnamed."""
+    named, unnamed, count = [], [], {}
+    for s in shapes:
+        if s.id():
+            named.append(s.id())
+            continue
+        kind = getattr(getattr(s, "record", None), "kind", None) or s.class_name()
+        unnamed.append(f"{kind} #{count.setdefault(kind, 0)}")
+        count[kind] += 1
+    return sorted(named) + unnamed
+
+
 def refusal(scene, integrator=None):
     """The message refusing ``scene`` rendered by ``integrator`` (default: the scene's), or
     None where it can be rendered: it has no SDF shapes, or an integrator that sees them."""
-    shapes = sorted(s.id() for s in scene.shapes() if is_sdf_shape(s))
+    shapes = shape_names([s for s in scene.shapes() if is_sdf_shape(s)])
     if not shapes:
         return None
     part = blind_part(scene.integrator() if integrator is None else integrator)

@@ -112,3 +112,15 @@ def test06_the_hook_is_installed_once_and_keeps_mitsubas_signature():
     assert mi.render is before
     assert mi.render.__wrapped__.__name__ == "render"
     assert integrator_check.blind_part(mi.load_dict({"type": "sdf_phong"})) is None
+
+
+def test07_cli_names_unnamed_shapes_by_plugin_and_index(tmp_path, capsys):
+    """Shapes without an id (issue 26): named by plugin and index among that plugin's unnamed
+    shapes, after the named ones (it said "cannot see SDF shapes ()")."""
+    path = tmp_path / "scene.xml"
+    path.write_text('<scene version="3.0.0"><integrator type="path"/><shape type="sdf_sphere"/>'
+                    '<shape type="sdf_box"/><shape type="sdf_sphere"/>'
+                    '<shape type="sdf_torus" id="ring"/><shape type="sphere"/></scene>')
+    assert cli.main(["render", str(path), "-o", str(tmp_path / "o.png"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot see SDF shapes (ring, sdf_sphere #0, sdf_box #0, sdf_sphere #1)" in err
