@@ -46,7 +46,9 @@ named like a common SDF parameter or not a Python identifier; a default that is 
 float, int or 3-sequence; bounds that are not finite or have lo > hi; a function that raises,
 returns anything but one ``mi.Float`` per lane, or gives a non-finite value or gradient at
 ``CHECK_POINTS`` points of its bounds (of the cube of half-size ``UNBOUNDED_CHECK`` if it has
-none); and a declared ``lipschitz`` exceeded by more than ``TOLERANCE`` by the largest |grad f|
+none: a NaN gradient is refused even strictly inside the solid, where ``warp`` takes gradients
+too, the message saying where it lies, that a norm at 0 commonly causes it and that
+``safe_norm`` is what to use); and a declared ``lipschitz`` exceeded by more than ``TOLERANCE`` by the largest |grad f|
 measured there (``estimate_lipschitz``), unless ``check_lipschitz=False``: for a distance
 *estimator* (a fractal's), which is no bound near its surface, so that no factor both passes
 the check and steps at a useful speed; its factor is then the user's to measure, as the
@@ -79,6 +81,13 @@ RESERVED = ("center", "to_world", "bsdf", "distort_alpha", "distort_beta", "dist
 CHECK_POINTS = 4096     # points at which a function is checked at registration
 UNBOUNDED_CHECK = 2.0   # half-size of the cube an unbounded function is checked in
 TOLERANCE = 0.01        # how far the measured |grad f| may exceed the declared Lipschitz bound
+# A refused NaN gradient is said to lie strictly inside the solid where every point found
+# with one is this deep (distance below -INSIDE_DEPTH times the bounds' half diagonal).
+INSIDE_DEPTH = 0.02
+NAN_HINT = ("a common cause is dr.norm (GLSL's length) of a vector that is 0 there, as at a "
+            "sphere's centre or inside a box's max(d, 0): its derivative v / |v| divides by 0 "
+            "(dr.sqrt at 0 likewise); use mitsdf.primitives.safe_norm (from mitsdf.primitives "
+            "import safe_norm), |v| with a finite gradient at 0")
 
 _DEFINITIONS = {}       # name -> the arguments of sdf_class, made again for each variant
 
@@ -250,7 +259,8 @@ def _declared_lipschitz(name, fn, lipschitz, values):
 
 def _evaluate(name, fn, params, pts):
     """fn at the points ``pts`` (N, 3) with its gradients: (f, grad) as NumPy, after the
-    checks of what it returns."""
+    checks of what it returns (a non-finite value is refused here, a non-finite gradient by
+    ``_nan_gradients``)."""
     q = kernel_data.from_numpy(mi.Vector3f, *pts.T)
     with dr.resume_grad():
         dr.enable_grad(q)
@@ -269,13 +279,55 @@ def _evaluate(name, fn, params, pts):
         g = dr.grad(q)
     f = np.array(dr.detach(f), np.float64)
     g = np.stack([np.array(g[i], np.float64) for i in range(3)], 1)
-    for what, bad in (("value", ~np.isfinite(f)), ("gradient", ~np.all(np.isfinite(g), 1))):
-        if bad.any():
-            at = pts[np.argmax(bad)].tolist()
-            raise SDFDefinitionError(name, fn, f"the function's {what} is not finite (NaN or "
-                                     f"inf) at {int(bad.sum())} of {len(pts)} points in its "
-                                     f"bounds, e.g. at q = {at}")
+    bad = ~np.isfinite(f)
+    if bad.any():
+        at = pts[np.argmax(bad)].tolist()
+        raise SDFDefinitionError(name, fn, f"the function's value is not finite (NaN or "
+                                 f"inf) at {int(bad.sum())} of {len(pts)} points in its "
+                                 f"bounds, e.g. at q = {at}")
     return f, g
+
+
+def _nan_gradients(name, fn, params, box, pts, f, g, rng, rounds=4):
+    """Refuse a gradient that is not finite at some of the points ``pts``, saying where it
+    is (the range of the distance there: strictly inside the solid or at its surface), what
+    commonly causes it and what to use.
+
+    Why a NaN gradient strictly inside the solid is refused too: mitsdf takes gradients at
+    hits (normals, the implicit-differentiation step of ``shape_trace.attach_hit``) and in
+    the tracer's final bracket, but ``warp``'s quadrature points also lie inside solids.
+    Measured (issue 26) on the README's rounded box written with dr.norm, its gradient NaN
+    in the inner box (distance -0.3 to -0.1), 32^2 at 4 spp: sdf_phong and sdf_path images
+    and sdf_path's reverse derivative d/d rounding equal safe_norm's (onion 0, 0.05, 0.15),
+    but with ``warp`` the derivative is NaN (safe_norm's: 0.18) at every onion.
+
+    The search for the shallowest: ``rounds`` rounds of as many points as ``pts`` around the
+    shallowest non-finite points found so far, each in a ball half as large."""
+    lo, hi = box
+    bad = ~np.all(np.isfinite(g), 1)
+    if not bad.any():
+        return
+    total, count = len(pts), int(bad.sum())
+    radius = 0.05 * max(float(np.max(hi - lo)), 1e-6)
+    bad_pts, bad_f = pts[bad], f[bad]
+    for _ in range(rounds):
+        top = bad_pts[np.argsort(bad_f)[-max(1, len(bad_pts) // 16):]]
+        near = np.clip(top[rng.integers(0, len(top), total)]
+                       + radius * rng.normal(size=(total, 3)), lo, hi)
+        fn_, gn = _evaluate(name, fn, params, near)
+        b = ~np.all(np.isfinite(gn), 1)
+        bad_pts, bad_f = np.concatenate([bad_pts, near[b]]), np.concatenate([bad_f, fn_[b]])
+        radius *= 0.5
+    shallowest = float(bad_f.max())
+    at = bad_pts[np.argmax(bad_f)].tolist()
+    half_diagonal = 0.5 * float(np.linalg.norm(hi - lo))
+    place = ("strictly inside the solid, where warp's quadrature points take gradients "
+             "(its derivatives would be NaN)" if shallowest < -INSIDE_DEPTH * half_diagonal
+             else "on or near the surface, where normals and hits' derivatives are taken")
+    raise SDFDefinitionError(
+        name, fn, f"the function's gradient is not finite (NaN or inf) at {count} of {total} "
+        f"points in its bounds; where it is, the distance is from {float(bad_f.min()):.3g} to "
+        f"{shallowest:.3g} (e.g. {shallowest:.3g} at q = {at}): {place}; {NAN_HINT}")
 
 
 def _measure(name, fn, params, box, points=CHECK_POINTS, refine=3, seed=0):
@@ -284,14 +336,16 @@ def _measure(name, fn, params, box, points=CHECK_POINTS, refine=3, seed=0):
     lo, hi = box
     rng = np.random.default_rng(seed)
     pts = lo + (hi - lo) * rng.uniform(size=(points, 3))
-    _, g = _evaluate(name, fn, params, pts)
+    f, g = _evaluate(name, fn, params, pts)
+    _nan_gradients(name, fn, params, box, pts, f, g, rng)
     norms = np.linalg.norm(g, axis=1)
     radius = 0.1 * max(float(np.max(hi - lo)), 1e-6)
     for _ in range(refine):
         top = pts[np.argsort(norms)[-max(1, points // 64):]]
         near = top[rng.integers(0, len(top), points)] + radius * rng.normal(size=(points, 3))
         near = np.clip(near, lo, hi)
-        _, g = _evaluate(name, fn, params, near)
+        fr, g = _evaluate(name, fn, params, near)
+        _nan_gradients(name, fn, params, box, near, fr, g, rng)
         pts, norms = np.concatenate([pts, near]), np.concatenate([norms, np.linalg.norm(g, axis=1)])
         radius *= 0.1
     return float(norms.max())

@@ -358,3 +358,74 @@ def test11_shipped_shapes_docstrings_are_their_reference(name):
     assert ".. code-block:: xml" in doc and f'type="{name}"' in doc
     shape = mitsdf.sdf_shapes(mi.load_dict({"type": "scene", "s": {"type": name}}))[0]
     assert type(shape).__doc__ == doc
+
+
+# ---- NaN gradients (issue 26) --------------------------------------------------------------
+
+def norm_rounded_box(q, half_extents, rounding):
+    """The README's rounded box with dr.norm for safe_norm: NaN gradient in the inner box."""
+    d = dr.abs(q) - half_extents + rounding
+    return dr.norm(dr.maximum(d, 0.0)) + dr.minimum(dr.max(d), 0.0) - rounding
+
+
+def norm_box(q, half_extents):
+    """A box with dr.norm: NaN gradient in the whole solid, up to its surface."""
+    d = dr.abs(q) - half_extents
+    return dr.norm(dr.maximum(d, 0.0)) + dr.minimum(dr.max(d), 0.0)
+
+
+def norm_sphere(q, r):
+    return dr.norm(q) - r      # NaN gradient at q = 0 only
+
+
+ROUNDED = dict(params={"half_extents": [0.5, 0.4, 0.3], "rounding": 0.1},
+               bounds=lambda v: ([-x for x in v["half_extents"]], v["half_extents"]))
+
+
+def test12_a_nan_gradient_inside_the_solid_is_refused_saying_where_and_why():
+    """Strictly inside (distance <= -rounding): refused all the same, since warp's quadrature
+    points take gradients there (measured: a NaN warp derivative; see _nan_gradients)."""
+    with pytest.raises(mitsdf.SDFDefinitionError) as e:
+        mitsdf.register_sdf("test_user_nan_rounded", norm_rounded_box, **ROUNDED)
+    text = str(e.value)
+    assert "at 1686 of 4096 points" in text, text
+    assert "distance is from -0.299 to -0.1 " in text, text
+    assert "strictly inside the solid" in text and "warp" in text, text
+    assert "dr.norm" in text and "divides by 0" in text and "safe_norm" in text, text
+    assert "test_user_nan_rounded" not in mitsdf.user_sdf.registered()
+
+
+def test13_a_nan_gradient_at_the_surface_is_refused_as_such():
+    with pytest.raises(mitsdf.SDFDefinitionError) as e:
+        mitsdf.register_sdf("test_user_nan_box", norm_box, params={"half_extents": [0.5] * 3},
+                            bounds=BOX)
+    text = str(e.value)
+    assert "on or near the surface" in text and "safe_norm" in text, text
+    # The shallowest point found with a NaN gradient is at the surface (to 1e-3 of 0.5).
+    shallowest = float(text.split("e.g. ")[1].split(" at q")[0])
+    assert -1e-3 < shallowest <= 0.0, text
+
+
+def test14_a_norm_sphere_is_accepted_its_centre_met_by_no_ray():
+    """dr.norm(q) - r: NaN gradient at the centre only, a point no sample or ray meets. Its
+    warp derivative is finite and that of sdf_sphere (safe_norm, and a closed-form hit:
+    measured 0.12% apart at 16^2, 2 spp)."""
+    mitsdf.register_sdf("test_user_norm_sphere", norm_sphere, params={"r": 0.5}, bounds=BOX,
+                        replace=True)
+    grads = []
+    for kind in ("test_user_norm_sphere", "sdf_sphere"):
+        shape = {"type": kind, ("r" if kind != "sdf_sphere" else "radius"): 0.5}
+        scene = mi.load_dict({
+            "type": "scene", "integrator": {"type": "sdf_path", "max_depth": 2, "warp": True},
+            "sensor": {"type": "perspective", "fov": 35,
+                       "to_world": T().look_at(origin=[0, 0, -3], target=[0, 0, 0], up=[0, 1, 0]),
+                       "film": {"type": "hdrfilm", "width": 16, "height": 16,
+                                "rfilter": {"type": "gaussian"}}},
+            "sky": {"type": "constant"}, "s": shape})
+        params = mi.traverse(scene)
+        key = "s.r" if kind != "sdf_sphere" else "s.radius"
+        dr.enable_grad(params[key])
+        params.update()
+        dr.backward(dr.mean(mi.render(scene, params, spp=2, seed=0), axis=None))
+        grads.append(float(dr.grad(params[key])[0]))
+    assert np.isfinite(grads).all() and grads[0] == pytest.approx(grads[1], rel=1e-2), grads
