@@ -16,16 +16,44 @@ import mitsuba as mi
 
 from mitsdf.llvm import SUPPORTED, UnsupportedVariant, UnusableLLVM, check_llvm, check_variant
 
+_AD = "mitsuba.python.ad.integrators"   # what Mitsuba reloads on each mi.set_variant
+_AD_ALIAS = "mitsuba.ad.integrators"      # what ``from mitsuba.ad.integrators... import`` reads
+
+
+def _current_ad_integrators():
+    """Make ``mitsuba.ad.integrators`` (and its submodules) the modules Mitsuba reloads for
+    each variant.
+
+    Why: Mitsuba 3.9.1's ``mi.set_variant`` reloads ``mitsuba.python.ad.integrators``, but a
+    ``from mitsuba.ad.integrators.common import RBIntegrator`` (mitsdf.warp's) imports a second
+    copy of that package under the name ``mitsuba.ad.integrators``, which no switch reloads:
+    its classes stay subclasses of the first variant's ``mi.SamplingIntegrator``. Measured
+    (issue 26): after llvm_ad_rgb -> llvm_ad_spectral, sdf_path and sdf_phong subclassed
+    llvm_ad_rgb's classes and a scene loaded with them had no integrator ("No integrator
+    specified!"). Called before mitsdf.warp is first imported and by each ``register``."""
+    current = sys.modules.get(_AD)
+    if current is None:
+        return
+    for key, module in list(sys.modules.items()):
+        if key == _AD or key.startswith(_AD + "."):
+            sys.modules[_AD_ALIAS + key[len(_AD):]] = module
+    for parent in (sys.modules.get("mitsuba.ad"), getattr(mi, "ad", None)):
+        if parent is not None:
+            parent.integrators = current
+
+
 # Before anything below touches the variant's types: a scalar variant would fail there, or
 # later at the first load, with a message that does not say what to do.
 if mi.variant() is not None:
     check_variant(mi.variant())
+    _current_ad_integrators()
 
 from mitsdf.query import (ray_intersect, ray_intersect_preliminary, ray_test,  # noqa: E402
                           sdf_shapes, soft_shadow)
 from mitsdf.tracer import TracerSettings  # noqa: E402
 from mitsdf.animation import render_frames  # noqa: E402  (Ray and imageio only when asked)
 from mitsdf.user_sdf import SDFDefinitionError, estimate_lipschitz, register_sdf  # noqa: E402
+from mitsdf.mesh.bake import bake  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -37,7 +65,7 @@ if sys.getrecursionlimit() < 20000:
     sys.setrecursionlimit(20000)
 __all__ = ["register", "ray_intersect", "ray_intersect_preliminary", "ray_test", "soft_shadow",
            "sdf_shapes", "TracerSettings", "render_frames", "UnusableLLVM", "UnsupportedVariant", "SUPPORTED",
-           "register_sdf", "estimate_lipschitz", "SDFDefinitionError"]
+           "register_sdf", "estimate_lipschitz", "SDFDefinitionError", "bake"]
 
 _registered_for = None
 
@@ -78,6 +106,11 @@ def register(variant=None):
     check_llvm(variant)
     if _registered_for == variant:
         return
+    _current_ad_integrators()
+    if _registered_for is not None and "mitsdf.warp" in sys.modules:
+        # Its WarpedRBIntegrator subclasses the variant's RBIntegrator: made again, before
+        # the integrators that subclass it.
+        importlib.reload(sys.modules["mitsdf.warp"])
     _bind_plugins()
     from mitsdf import plugins
     for name in plugins.MODULES:

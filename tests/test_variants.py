@@ -235,3 +235,57 @@ def test06_unsupported_variants_are_refused_in_one_line():
     lines = r.stdout.strip().splitlines()
     assert len(lines) == 4 and not any(line.startswith("accepted") for line in lines), lines
     assert all("llvm_ad_rgb, llvm_ad_spectral, llvm_ad_mono" in line for line in lines), lines
+
+
+# In-process switches (issue 26): llvm_ad_rgb -> llvm_ad_spectral -> llvm_ad_rgb, with
+# mitsdf.register() after each, in one subprocess. Each integrator renders a sphere (image and
+# a warp reverse derivative) on each variant; the second rgb renders equal the first's.
+SWITCH = SCENES + r'''
+import json, sys
+import numpy as np
+import drjit as dr
+mi.set_variant("llvm_ad_rgb")
+import mitsdf
+
+def scene(integrator):
+    return {"type": "scene", "integrator": integrator, "sky": {"type": "constant"},
+            "sensor": dict(sensor(12), film={"type": "hdrfilm", "width": 12, "height": 12,
+                                             "rfilter": {"type": "gaussian"}}),
+            "s": {"type": "sdf_sphere", "radius": 0.8}}
+
+out = []
+for variant in ("llvm_ad_rgb", "llvm_ad_spectral", "llvm_ad_rgb"):
+    mi.set_variant(variant)
+    mitsdf.register()
+    row = {"variant": variant}
+    for name in ("sdf_path", "sdf_phong"):
+        sc = mi.load_dict(scene({"type": name, "warp": True}))
+        row[name + "_class"] = type(sc.integrator()).__name__
+        img = np.array(mi.render(sc, spp=2, seed=0))
+        params = mi.traverse(sc)
+        dr.enable_grad(params["s.radius"])
+        params.update()
+        dr.backward(dr.mean(mi.render(sc, params, spp=2, seed=0), axis=None))
+        row[name] = [img.tolist(), float(dr.grad(params["s.radius"])[0])]
+    out.append(row)
+print("RESULT " + json.dumps(out))
+'''
+
+
+def test07_plugins_survive_an_in_process_variant_switch_and_back():
+    r = subprocess.run([sys.executable, "-c", SWITCH], cwd=ROOT, capture_output=True,
+                       text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    rows = json.loads(r.stdout.rsplit("RESULT ", 1)[1])
+    assert [row["variant"] for row in rows] == ["llvm_ad_rgb", "llvm_ad_spectral", "llvm_ad_rgb"]
+    for name, cls in (("sdf_path", "SDFPath"), ("sdf_phong", "SDFPhong")):
+        for row in rows:
+            img, grad = np.array(row[name][0]), row[name][1]
+            assert row[name + "_class"] == cls, row["variant"]
+            assert np.isfinite(img).all() and np.isfinite(grad), (row["variant"], name)
+            centre, corner = img[6, 6].mean(), img[0, 0].mean()
+            assert abs(centre - corner) > 0.05, (row["variant"], name, centre, corner)
+            assert grad != 0.0, (row["variant"], name)
+        assert np.array_equal(rows[0][name][0], rows[2][name][0]), name
+        # (the derivative sums by atomics: measured 1.3e-6 apart)
+        assert rows[0][name][1] == pytest.approx(rows[2][name][1], rel=1e-5), name
