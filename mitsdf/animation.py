@@ -107,7 +107,7 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
                   workers=None, cluster=None, resume=False, fps=24,
                   pass_samples=DEFAULT_PASS_SAMPLES, batch_spp=None, prepare=None,
                   quiet=False, stream=None, on_progress=None, retries=3,
-                  connect_timeout=None):
+                  connect_timeout=None, loader=None):
     """Render the frames of a scene file to ``output``; returns a :class:`Result`.
 
     scene: the XML file. output: ``.png``/``.exr`` (one still, or a pattern with a frame
@@ -128,7 +128,9 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
     quiet: no progress bar; stream: where bar and notes go (stderr); on_progress: called
     with (frames done, workers busy, {worker pid: frame index in flight}) after each pass.
     retries: restarts of a dead worker and re-runs of its pass. connect_timeout: seconds to
-    wait for a ``cluster`` address to answer.
+    wait for a ``cluster`` address to answer. loader: ``(path, defines) -> scene`` in this
+    process (default :func:`mitsdf.scene_file.load_scene`; ``mitsdf render --bake`` passes
+    one that bakes); not with workers or a cluster, whose processes load with the default.
     """
     from mitsdf.cluster import DEFAULT_CONNECT_TIMEOUT, ClusterError, connect
     from mitsdf.frame_scene import define_uses, integer_names
@@ -141,6 +143,9 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
         raise ClusterError(f"--workers must be >= 1 (got {workers})")
     if workers is not None and cluster is not None:
         raise ClusterError("give --workers or --cluster, not both")
+    if loader is not None and (workers is not None or cluster is not None):
+        raise ClusterError("a loader (--bake) renders in this process only: not with "
+                           "--workers or --cluster")
     if not fps > 0:
         raise fr.FramesError(f"--fps must be > 0 (got {fps})")
     if spp is not None and spp < 1:
@@ -164,7 +169,7 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
     try:
         return _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers,
                        resume, fps, pass_samples, batch_spp, prepare, quiet, stream,
-                       on_progress, retries, start)
+                       on_progress, retries, start, loader)
     finally:
         if ray is not None:
             from mitsdf.cluster import disconnect
@@ -172,7 +177,8 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
 
 
 def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers, resume, fps,
-            pass_samples, batch_spp, prepare, quiet, stream, on_progress, retries, start):
+            pass_samples, batch_spp, prepare, quiet, stream, on_progress, retries, start,
+            loader=None):
     import mitsuba as mi
     import mitsdf
     from mitsdf.cluster import RayFarm
@@ -195,7 +201,7 @@ def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers
 
     # The driver loads the scene once: its errors are one line before any frame, and its
     # film and sampler size the passes. Serially, it renders too.
-    local = FrameScene(scene, varying, uses, prepare)
+    local = FrameScene(scene, varying, uses, prepare, loader)
     first = local.show(todo[0])
     sensor = first.sensors()[0]
     samples = spp or sensor.sampler().sample_count()

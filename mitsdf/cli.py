@@ -4,7 +4,7 @@
     mitsdf render SCENE.xml -o OUT.png|.exr|.mp4|.gif|shot_%04d.png [--spp N] [--time T]
                   [--frames A:B:STEP] [-D name=EXPR ...] [--fps 24] [--resume]
                   [--workers N | --cluster ADDRESS] [--variant llvm_ad_rgb]
-                  [--quality draft|preview|final]
+                  [--quality draft|preview|final] [--bake STEP]
 
 A thin layer over :func:`mitsdf.render_frames` (mitsdf/animation.py): arguments are checked
 here, frames, expressions, outputs and workers there. Rendering goes in passes of at most
@@ -74,6 +74,9 @@ def build_parser():
     r.add_argument("--batch-spp", type=int,
                    help="most samples per pixel in one task (a frame's passes are spread "
                         "over the workers)")
+    r.add_argument("--bake", type=float, metavar="STEP",
+                   help="replace the SDF shapes by meshes of this grid step first, for "
+                   "Mitsuba's own integrators (path, direct, aov, volpath, ...)")
     r.add_argument("--variant", default="llvm_ad_rgb")
     r.add_argument("--pass-samples", type=int, default=DEFAULT_PASS_SAMPLES,
                    help="most samples (pixels x spp) in one pass")
@@ -210,6 +213,12 @@ def check_render_args(args):
         raise CLIError(f"--pass-samples must be >= 1 (got {args.pass_samples})")
     if args.time is not None and args.frames is not None:
         raise CLIError("give --time or --frames, not both")
+    if args.bake is not None:
+        import math
+        if not (math.isfinite(args.bake) and args.bake > 0):
+            raise CLIError(f"--bake must be a step > 0 (got {args.bake:g})")
+        if args.workers is not None or args.cluster is not None:
+            raise CLIError("--bake renders in this process: not with --workers or --cluster")
     check_output(args.output)
 
 
@@ -240,7 +249,7 @@ def render_command(args):
         workers=args.workers, cluster=args.cluster, resume=args.resume, fps=args.fps,
         pass_samples=args.pass_samples, batch_spp=args.batch_spp, quiet=args.quiet,
         prepare=functools.partial(prepare_scene, quality=args.quality),
-        connect_timeout=args.connect_timeout)
+        connect_timeout=args.connect_timeout, loader=_baking_loader(args.bake))
     for out in result.outputs:
         print(out)
     if result.failed:
@@ -250,6 +259,14 @@ def render_command(args):
                          f"{listed}\n")
         return 1
     return 0
+
+
+def _baking_loader(step):
+    """The scene loader of ``--bake STEP`` (None without it: the default loader)."""
+    if step is None:
+        return None
+    from mitsdf.scene_file import load_scene
+    return functools.partial(load_scene, bake=step)
 
 
 def doctor_command(args):

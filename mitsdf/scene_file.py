@@ -12,7 +12,9 @@ class SceneFileError(Exception):
     pass
 
 
-def load_scene(path, defines):
+def load_scene(path, defines, bake=None):
+    """The loaded scene, refused where its integrator cannot see its SDF shapes; with
+    ``bake`` (a grid step), its SDF shapes replaced by meshes first (``mitsdf.bake``)."""
     if not os.path.isfile(path):
         raise SceneFileError(f"{path}: no such file")
     try:
@@ -25,6 +27,12 @@ def load_scene(path, defines):
         scene = mi.load_file(path, **defines)
     except Exception as e:
         raise SceneFileError(summarise_error(e)) from None
+    if bake is not None:
+        from mitsdf.mesh.bake import bake as bake_scene
+        try:
+            scene = bake_scene(scene, bake)
+        except ValueError as e:
+            raise SceneFileError(f"{path}: {e}") from None
     from mitsdf import integrator_check   # after the variant is set (it reads its types)
     refusal = integrator_check.refusal(scene)
     if refusal is not None:   # Mitsuba's own integrators would render the SDF shapes as absent

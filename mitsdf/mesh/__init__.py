@@ -1,9 +1,11 @@
-"""mitsdf.mesh: SDF shapes out as triangle meshes (issue 27, its first part).
+"""mitsdf.mesh: SDF shapes out as triangle meshes (issue 27, its first two parts).
 
 This room holds the mesher (``mitsdf.mesh.extract``: the world field of a scene's SDF shapes
-evaluated with Dr.Jit near the surface only, marching cubes, vertices moved onto the zero set)
-and the mesh writers (``mitsdf.mesh.files``: binary PLY with per-vertex normals, OBJ, binary
-STL, written atomically). ``mitsdf mesh`` (mitsdf/cli.py) is the command-line face.
+evaluated with Dr.Jit near the surface only, marching cubes, vertices moved onto the zero set),
+the mesh writers (``mitsdf.mesh.files``: binary PLY with per-vertex normals, OBJ, binary
+STL, written atomically) and the bake (``mitsdf.mesh.bake``: a scene whose SDF shapes are
+meshes, for Mitsuba's own integrators). ``mitsdf mesh`` and ``mitsdf render --bake``
+(mitsdf/cli.py) are the command-line faces.
 
 It may import mitsdf's shape layer (``mitsdf.shape_record``, ``mitsdf.query``) but nothing
 from ``plugins/`` nor the integrators: a shape is meshed from its ``ShapeRecord`` alone.
@@ -13,7 +15,8 @@ from ``plugins/`` nor the integrators: a shape is meshed from its ``ShapeRecord`
     mitsdf.mesh.write("out.ply", v, f)
 """
 
+from mitsdf.mesh.bake import bake
 from mitsdf.mesh.extract import Field, field, mesh
 from mitsdf.mesh.files import FORMATS, write
 
-__all__ = ["mesh", "field", "Field", "write", "FORMATS"]
+__all__ = ["mesh", "field", "Field", "write", "FORMATS", "bake"]
