@@ -43,6 +43,42 @@ def from_numpy(kind, *columns):
     return kind(*out)
 
 
+def host_aligned(value):
+    """``value`` (a Dr.Jit array or a Dr.Jit struct such as ``mi.Ray3f``) with each evaluated
+    LLVM array whose memory is not aligned to 64 bytes copied into memory that is
+    (``from_numpy``); anything else as it is. Gradients are kept (``dr.replace_grad``).
+
+    Why: an array made from NumPy (``mi.Float(a)``; a float64 or strided column is first
+    converted into a temporary float32 array) is the NumPy memory itself, and the kernels that
+    read it are compiled with loads aligned by its address (``align 32`` or ``align 1``): the
+    same query on fresh rays compiled a new kernel on most calls (measured on
+    ``mitsdf.ray_intersect`` of 1000 rays made by ``mi.Point3f(o[:, 0], o[:, 1], o[:, 2])``
+    from float64 arrays: 9 of 10 calls compiled, 6 columns at 16-byte offsets mod 64). Dr.Jit's
+    own allocations are aligned, so only such mapped memory is copied (one host copy per
+    component); a ray computed lazily from NumPy arrays reads them in its own kernel, which
+    no copy here can reach: evaluate it (``dr.eval``) or make it from ``from_numpy``'s arrays."""
+    if dr.flag(dr.JitFlag.FreezingScope) or dr.flag(dr.JitFlag.SymbolicScope):
+        return value
+    fields = getattr(type(value), "DRJIT_STRUCT", None)
+    if fields is not None:
+        out = type(value)()
+        for name in fields:
+            setattr(out, name, host_aligned(getattr(value, name)))
+        return out
+    if not dr.is_array_v(value) or not dr.is_jit_v(value):
+        return value
+    if dr.depth_v(value) > 1:
+        return type(value)(*[host_aligned(c) for c in value])
+    if dr.backend_v(value) != dr.JitBackend.LLVM or value.state != dr.VarState.Evaluated \
+            or dr.type_v(value) not in _DTYPES or dr.width(value) == 0:
+        return value
+    host = np.from_dlpack(dr.detach(value))      # the memory itself, not a copy (LLVM)
+    if host.ctypes.data % 64 == 0:
+        return value
+    copy = from_numpy(type(value), host)
+    return dr.replace_grad(copy, value) if dr.grad_enabled(value) else copy
+
+
 _DTYPES = {dr.VarType.Float32: np.float32, dr.VarType.Float64: np.float64,
            dr.VarType.UInt32: np.uint32, dr.VarType.Int32: np.int32, dr.VarType.Bool: np.bool_}
 

@@ -190,6 +190,7 @@ def _pointers(shapes, index, active):
 def ray_intersect_preliminary(scene, ray, active=True, settings=None, **tracer_settings):
     """Like ``scene.ray_intersect_preliminary``: a ``mi.PreliminaryIntersection3f`` (t detached,
     ``shape`` the nearest shape). Pass it to ``compute_surface_interaction`` of this module."""
+    ray, active = kernel_data.host_aligned(ray), kernel_data.host_aligned(active)
     settings = TracerSettings.make(settings, **tracer_settings)
     ray = shape_trace.detached(ray)
     # Nothing here is attached: the broad phase serves whatever has gradients enabled.
@@ -222,6 +223,7 @@ def ray_intersect(scene, ray, ray_flags=mi.RayFlags.All, active=True, settings=N
 def intersect_with_stats(scene, ray, active=True, settings=None, ray_flags=mi.RayFlags.All,
                          **tracer_settings):
     """``ray_intersect`` plus the sphere-tracing steps spent per ray (summed over shapes)."""
+    ray, active = kernel_data.host_aligned(ray), kernel_data.host_aligned(active)
     settings = TracerSettings.make(settings, **tracer_settings)
     active = mi.Bool(active)
     shapes = sdf_shapes(scene)
@@ -321,6 +323,7 @@ def _fill(si, ray, t, geometry, ptr, sdf, p=None):
 
 def ray_test(scene, ray, active=True, settings=None, **tracer_settings):
     """Like ``scene.ray_test``: whether anything blocks ``ray`` within (0, ray.maxt)."""
+    ray, active = kernel_data.host_aligned(ray), kernel_data.host_aligned(active)
     settings = TracerSettings.make(settings, **tracer_settings)
     active = mi.Bool(active)
     ray = shape_trace.detached(ray)
@@ -341,6 +344,7 @@ def ray_test(scene, ray, active=True, settings=None, **tracer_settings):
 def soft_shadow(scene, ray, k, max_steps, active=True, settings=None, **tracer_settings):
     """Penumbra factor in [0, 1] along a shadow ray: 0 where a native shape blocks it (native
     shapes cast hard shadows), else the darkest of the SDF shapes' soft shadows."""
+    ray, active = kernel_data.host_aligned(ray), kernel_data.host_aligned(active)
     settings = TracerSettings.make(settings, **tracer_settings)
     active = mi.Bool(active)
     ray = shape_trace.detached(ray)

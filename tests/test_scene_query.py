@@ -7,6 +7,7 @@ import drjit as dr
 import mitsuba as mi
 
 import mitsdf
+from mitsdf.kernel_data import from_numpy
 from mitsdf_studies import reference as ref
 from mitsdf_studies.rays import mitsuba_hits, to_mi_ray
 
@@ -110,3 +111,51 @@ def test04_tracer_settings_are_checked():
         mitsdf.ray_intersect(scene, ray, relaxation=2.5)
     si = mitsdf.ray_intersect(scene, ray, max_steps=64, epsilon=1e-3, relaxation=1.5)
     assert si.t[0] == pytest.approx(4.0, rel=1e-5)
+
+
+def _compiled(fn):
+    """fn() evaluated with the kernel history on: the number of kernels compiled (not a cache
+    hit), and fn's value."""
+    with dr.scoped_set_flag(dr.JitFlag.KernelHistory, True):
+        dr.kernel_history()
+        value = fn()
+        history = dr.kernel_history()
+    return sum(1 for k in history if k["type"] == dr.KernelType.JIT and not k["cache_hit"]), value
+
+
+@pytest.mark.parametrize("make", ["columns", "rows", "float32"])
+def test05_numpy_rays_compile_once(make):
+    """Rays made from fresh NumPy arrays of the same size: the second and later identical
+    queries compile nothing (issue 26: the kernels' loads were aligned by the arrays' addresses,
+    a new kernel on most calls; kernel_data.host_aligned), with the same hits as rays made of
+    Dr.Jit's own memory."""
+    scene = mixed_scene()
+    rng = np.random.default_rng(5)
+    n = 1000
+    o0 = np.array([0.0, 0.3, -6.0]) + 0.01 * rng.normal(size=(n, 3))
+    d0 = np.array([0.0, 0.0, 1.0]) + 0.3 * rng.normal(size=(n, 3))
+
+    def rays():
+        o, d = o0.copy(), d0.copy()       # fresh arrays, wherever the allocator puts them
+        if make == "columns":             # float64 columns: strided, converted by Dr.Jit
+            return mi.Ray3f(mi.Point3f(o[:, 0], o[:, 1], o[:, 2]),
+                            mi.Vector3f(d[:, 0], d[:, 1], d[:, 2]))
+        if make == "rows":
+            return mi.Ray3f(mi.Point3f(o.T), mi.Vector3f(d.T))
+        o, d = o.astype(np.float32), d.astype(np.float32)
+        return mi.Ray3f(mi.Point3f(o[:, 0], o[:, 1], o[:, 2]),
+                        mi.Vector3f(d[:, 0], d[:, 1], d[:, 2]))
+
+    def query():
+        si = mitsdf.ray_intersect(scene, rays())
+        dr.eval(si.t, si.n)
+        return np.array(si.t)
+
+    _compiled(query)
+    counts, ts = zip(*[_compiled(query) for _ in range(6)])
+    assert counts == (0,) * 6, counts
+    reference = mitsdf.ray_intersect(scene, mi.Ray3f(
+        from_numpy(mi.Point3f, *o0.T), from_numpy(mi.Vector3f, *d0.T)))
+    hit = np.isfinite(ts[0])
+    assert 0.2 < hit.mean() < 1.0
+    assert np.array_equal(ts[0], np.array(reference.t)), make
