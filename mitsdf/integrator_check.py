@@ -97,7 +97,9 @@ def refusal(scene, integrator=None):
     listed = ", ".join(shapes[:5]) + (f" and {len(shapes) - 5} more" if len(shapes) > 5 else "")
     return (f"{part} cannot see SDF shapes ({listed}): Mitsuba's C++ integrators render them "
             "as if they were not there; use sdf_path (what path does, physically based) or "
-            "sdf_phong (the seed's look)")
+            "sdf_phong (the seed's look); or bake the SDF shapes into meshes this "
+            "integrator can see: mitsdf render --bake STEP (mitsdf.bake(scene, step) from "
+            "Python)")
 
 
 def warn_once(scene, integrator=None):

@@ -94,6 +94,7 @@ def test04_cli_refuses(tmp_path, capsys, integrator):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert "cannot see SDF shapes (ball, crate)" in err and "use sdf_path" in err
+    assert "mitsdf render --bake STEP" in err   # the other way
     assert not out.exists()
 
 
