@@ -44,7 +44,10 @@ the exact derivative from forward-mode AD: each evaluation shrinks the bracket b
 finds, and a Newton step that would leave the bracket is replaced by the regula falsi point.
 The result is an evaluated iterate where the ray enters (its normal faces the ray), always
 inside the bracket (with 0 iterations: the secant point), so the hit is a sign change, never
-farther than the bracket from the true crossing, and it removes the O(tol) bias of the probe.
+farther than the bracket from the true crossing, and it removes the O(tol) bias of the probe:
+the float64 field at a reported hit is within the hit tolerance of 0 (measured on the seed's
+rippled floor at 0.5 degrees: at most 0.65 tolerances over 200,000 rays;
+``tests/test_hits_are_crossings.py``).
 These polishing evaluations are not counted in ``steps``. This works one-sided Newton could not: from the outside of a
 steep, folded ripple, Newton's tangent root lies where there is no surface.
 
