@@ -4,7 +4,8 @@ to images, numbered frames or a video. ``mitsdf render`` calls it.
 Every refusal (a disallowed expression, no frame, no frame number in the output name, no
 video extra, no Ray, ``workers < 1``, no cluster at the address) is raised before any frame
 renders. A frame that raises is reported (its index and error) and the others go on; the
-result lists the failures.
+result lists the failures. A cluster lost mid-run (its node, or every worker) raises
+:class:`mitsdf.cluster.ClusterLost` with the frames on disk and those missing.
 """
 
 import math
@@ -132,7 +133,7 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
     process (default :func:`mitsdf.scene_file.load_scene`; ``mitsdf render --bake`` passes
     one that bakes); not with workers or a cluster, whose processes load with the default.
     """
-    from mitsdf.cluster import DEFAULT_CONNECT_TIMEOUT, ClusterError, connect
+    from mitsdf.cluster import DEFAULT_CONNECT_TIMEOUT, ClusterError, ClusterLost, connect
     from mitsdf.frame_scene import define_uses, integer_names
     from mitsdf.scene_file import SceneFileError
 
@@ -170,6 +171,12 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
         return _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers,
                        resume, fps, pass_samples, batch_spp, prepare, quiet, stream,
                        on_progress, retries, start, loader)
+    except ClusterLost as e:                # what is on disk: whole files only
+        written = {f.index for f in fr.complete_frames(output, plan)}
+        e.written = sorted(written)
+        e.missing = [f.index for f in plan if f.index not in written]
+        e.outputs = _outputs(output, kind, plan)
+        raise
     finally:
         if ray is not None:
             from mitsdf.cluster import disconnect

@@ -23,7 +23,7 @@ import sys
 import tempfile
 
 from mitsdf.animation import DEFAULT_PASS_SAMPLES
-from mitsdf.cluster import ClusterError
+from mitsdf.cluster import ClusterError, ClusterLost
 from mitsdf.expressions import ExpressionError
 from mitsdf.frames import FramesError, output_kind, parse_frames as frames_of
 from mitsdf.scene_file import SceneFileError, summarise_error
@@ -238,18 +238,41 @@ def prepare_scene(scene, quality=None):
         set_quality(scene, quality)
 
 
-def render_command(args):
+def resume_command(argv):
+    """The command that finishes a run of ``mitsdf render`` ``argv``: the same, with
+    ``--resume`` (as the console script, or this Python's ``-m mitsdf.cli``)."""
+    import shlex
+    import shutil
+    script = sys.argv[0]
+    if os.path.basename(script) == "mitsdf":        # the console script: by name if on PATH
+        found = shutil.which("mitsdf")
+        same = found is not None and os.path.realpath(found) == os.path.realpath(script)
+        prog = "mitsdf" if same else shlex.quote(script)
+    else:
+        prog = shlex.join([sys.executable, "-m", "mitsdf.cli"])
+    argv = [str(a) for a in argv]
+    return f"{prog} {shlex.join(argv + ([] if '--resume' in argv else ['--resume']))}"
+
+
+def render_command(args, argv=()):
     check_render_args(args)
     import mitsdf
     mitsdf.register(args.variant)
     times = args.frames if args.frames is not None else (
         None if args.time is None else [args.time])
-    result = mitsdf.render_frames(
-        args.scene, args.output, times, args.defines, spp=args.spp, variant=args.variant,
-        workers=args.workers, cluster=args.cluster, resume=args.resume, fps=args.fps,
-        pass_samples=args.pass_samples, batch_spp=args.batch_spp, quiet=args.quiet,
-        prepare=functools.partial(prepare_scene, quality=args.quality),
-        connect_timeout=args.connect_timeout, loader=_baking_loader(args.bake))
+    try:
+        result = mitsdf.render_frames(
+            args.scene, args.output, times, args.defines, spp=args.spp, variant=args.variant,
+            workers=args.workers, cluster=args.cluster, resume=args.resume, fps=args.fps,
+            pass_samples=args.pass_samples, batch_spp=args.batch_spp, quiet=args.quiet,
+            prepare=functools.partial(prepare_scene, quality=args.quality),
+            connect_timeout=args.connect_timeout, loader=_baking_loader(args.bake))
+    except ClusterLost as e:                # one line: what was lost, what is on disk, the fix
+        for out in e.outputs:
+            print(out)
+        sys.stdout.flush()
+        sys.stderr.write(f"mitsdf: error: {e}; to finish: {resume_command(argv)}\n")
+        return 1
     for out in result.outputs:
         print(out)
     if result.failed:
@@ -284,7 +307,7 @@ def main(argv=None):
     try:
         args = build_parser().parse_args(argv)
         if args.command == "render":
-            return render_command(args)
+            return render_command(args, sys.argv[1:] if argv is None else argv)
         if args.command == "mesh":
             return mesh_command(args)
         if args.command == "bench":

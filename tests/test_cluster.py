@@ -139,3 +139,63 @@ def test06_workers_start_and_stop_their_own_local_cluster(scene, tmp_path):
     mitsdf.render_frames(scene, str(tmp_path / "s_%02d.exr"), TIMES[:3], DEFINES, spp=4,
                          quiet=True)
     frames_equal(str(tmp_path / "o_%02d.exr"), str(tmp_path / "s_%02d.exr"), 3)
+
+
+def test07_a_lost_node_is_reported_with_what_is_on_disk_and_the_resume_command(scene,
+                                                                               tmp_path):
+    # The CLI's own local cluster: its node's agents killed with SIGKILL once the first frame
+    # is on disk, and the raylet ends with them (killed itself, the raylet leaves its workers
+    # rendering for many seconds more). The run says what was lost, what is on disk and what
+    # finishes it, in one line; the files there are whole; that command finishes the run.
+    import re
+    import shlex
+    import subprocess
+    import sys
+    import time
+
+    import psutil
+    from PIL import Image
+    if ray.is_initialized():
+        ray.shutdown()                   # the run's cluster alone on this machine's ports
+    argv = ["render", scene, "-o", str(tmp_path / "l_%02d.png"), "--frames", "0:1.6:0.2",
+            "--workers", "2", "--spp", "32768", "-D", "x=0.25*frame - 0.6"]
+    start = time.monotonic()
+    run = subprocess.Popen([sys.executable, "-m", "mitsdf.cli"] + argv, text=True,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+    try:
+        frames = lambda: sorted(f for f in os.listdir(tmp_path) if f.startswith("l_"))  # noqa
+        while not frames() and run.poll() is None and time.monotonic() - start < 60:
+            time.sleep(0.05)
+        ray_procs = psutil.Process(run.pid).children(recursive=True)
+        raylet = [p for p in ray_procs if p.name() == "raylet"]
+        agents = [p for p in ray_procs if p.name() in ("ray::DashboardAgent",
+                                                         "ray::RuntimeEnvAgent")]
+        assert len(raylet) == 1 and len(agents) == 2, ray_procs
+        for p in agents:
+            p.send_signal(signal.SIGKILL)
+        out, err = run.communicate(timeout=120)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == 1, err
+    line = err.strip().splitlines()[-1]
+    m = re.fullmatch(r"mitsdf: error: the Ray cluster was lost \((.+)\): (\d) of 8 frames "
+                     r"written \((.*)\), (\d) missing \((.*)\); to finish: (.+)", line)
+    assert m, err
+    written, missing = int(m[2]), int(m[4])
+    assert written >= 1 and missing >= 1 and written + missing == 8
+    on_disk = sorted(f for f in os.listdir(tmp_path) if f != "ball.xml")
+    assert len(on_disk) == written and all(re.fullmatch(r"l_\d\d\.png", f) for f in on_disk)
+    assert out.split() == [str(tmp_path / f) for f in on_disk]
+    for f in on_disk:                     # whole images (a PNG is decoded to its end)
+        with Image.open(tmp_path / f) as im:
+            im.load()
+            assert im.size == (16, 16)
+    command = shlex.split(m[6])
+    assert command[:3] == [sys.executable, "-m", "mitsdf.cli"]
+    assert command[3:] == argv + ["--resume"]
+    done = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert f"resume: {written} of 8 frames complete on disk, rendering {missing}" in done.stderr
+    assert sorted(os.listdir(tmp_path)) == ["ball.xml"] + [f"l_{i:02d}.png" for i in range(8)]
+    assert not raylet[0].is_running()     # the node went with its agents
