@@ -40,3 +40,19 @@ def test_inverse_cli_writes_outputs(tmp_path, capsys):
         assert len(data["loss"]) == 3 and set(data["final"]) == set(data["target"])
     out = capsys.readouterr().out
     assert "relative error" in out and "tilt" in out
+
+
+def test_three_views_with_overlapping_boxes_converge():
+    """Issue 26's 3-view problem (mitsdf_studies.three_views): a rounded box's half extent
+    and a torus' centre whose boxes overlap, sdf_path with warp, Adam. Measured at 32x32,
+    4 spp, 50 iterations: errors 0.004 and 0.007 (the last ten at most 0.0057 and 0.0074);
+    with the warp before the fix of overlapping boxes the half extent's ended at 0.030 (up
+    to 0.054 in the last ten)."""
+    import mitsdf  # noqa: F401
+    from mitsdf_studies import three_views
+
+    r = three_views.run(res=32, spp=4, iterations=50, log=lambda *a: None)
+    assert r["losses"][-1] < 0.2 * r["losses"][0], r["losses"]
+    for k in three_views.TRUE:
+        worst = max(e[k] for e in r["errors"][-10:])
+        assert worst < 0.015, (k, worst)
