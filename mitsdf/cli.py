@@ -102,6 +102,8 @@ def build_parser():
     m.add_argument("-D", dest="defines", action="append", default=[], type=parse_define,
                    metavar="name=VALUE", help="fill $name in the XML")
     m.add_argument("--variant", default="llvm_ad_rgb")
+    m.add_argument("--no-creases", dest="creases", action="store_false",
+                   help="marching cubes instead of dual contouring (creases rounded off)")
     m.add_argument("--quiet", action="store_true", help="no progress on stderr")
     return p
 
@@ -147,13 +149,14 @@ def mesh_command(args):
     try:
         v, f, n = mitsdf.mesh.mesh(scene, step=args.step, resolution=args.resolution,
                                    shape_id=args.shape, box=args.box, progress=progress,
-                                   normals=True)
+                                   normals=True, creases=args.creases)
     except ValueError as e:
         raise CLIError(str(e)) from None
     finally:
         if progress is not None:
             progress.done()
-    mitsdf.mesh.write(args.output, v, f, n)
+    uv = mitsdf.mesh.uv(scene, v, shape_id=args.shape, box=args.box)
+    mitsdf.mesh.write(args.output, v, f, n, uv)
     if not args.quiet:
         sys.stderr.write(f"mitsdf mesh: {len(v)} vertices, {len(f)} triangles\n")
     print(args.output)

@@ -9,6 +9,7 @@ import os
 import numpy as np
 import pytest
 
+import drjit as dr
 import mitsuba as mi
 
 import mitsdf.mesh
@@ -96,14 +97,12 @@ def test01_sphere_against_its_closed_form():
 
 def test02_box_creases(capsys):
     """A box: every vertex on a face (float64 box distance), the volume within 1%, and the
-    creases measured: surface points along the edges and the faces, distance to the mesh."""
+    creases measured: surface points along the edges and the faces, distance to the mesh.
+    Dual contouring (the default) puts the edges on the mesh (<= 0.01 step); marching cubes
+    (creases=False) cuts them by up to 0.75 step."""
     h, half = 0.05, np.array([0.5, 0.3, 0.4])
     s = scene('<shape type="sdf_box"><vector name="half_extents" value="0.5, 0.3, 0.4"/>'
               '</shape>')
-    v, f = mitsdf.mesh.mesh(s, step=h)
-    assert np.abs(box64(v, half)).max() <= 1e-3 * h
-    volume = check_closed(v, f)
-    assert abs(volume / np.prod(2 * half) - 1.0) < 0.01, volume
     rng = np.random.default_rng(1)
     t = rng.uniform(-1, 1, size=(300, 3))
     # Points on the 12 edges (two coordinates at +-half) and on the faces (one).
@@ -116,15 +115,57 @@ def test02_box_creases(capsys):
     # Face points a step or more from every edge (nearer, the cut crease is what they see).
     faces = t * (half - h)
     faces[np.arange(300), k] = np.sign(faces[np.arange(300), k]) * half[k]
-    crease = surface_to_mesh(edges, v, f) / h
-    flat = surface_to_mesh(faces, v, f) / h
-    with capsys.disabled():
-        print(f"\nbox at step {h}: surface-to-mesh distance / step: edges max "
-              f"{crease.max():.3f} (p99 {np.percentile(crease, 99):.3f}), faces max "
-              f"{flat.max():.3f}")
-    # Not on the crease (no dual contouring yet): a crease is cut by at most a step.
-    assert crease.max() < 1.0
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1)
+                        for sz in (-1, 1)]) * half
+    out = {}
+    for creases in (True, False):
+        v, f = mitsdf.mesh.mesh(s, step=h, creases=creases)
+        assert np.abs(box64(v, half)).max() <= 1e-3 * h
+        volume = check_closed(v, f)
+        out[creases] = (volume / np.prod(2 * half), surface_to_mesh(edges, v, f) / h,
+                        surface_to_mesh(faces, v, f) / h, surface_to_mesh(corners, v, f) / h)
+        with capsys.disabled():
+            vol, crease, flat, corner = out[creases]
+            print(f"\nbox at step {h}, creases={creases}: volume / exact {vol:.5f}, "
+                  f"surface-to-mesh distance / step: edges max {crease.max():.3g} (p99 "
+                  f"{np.percentile(crease, 99):.3g}), corners max {corner.max():.3g}, faces "
+                  f"max {flat.max():.3g}")
+    vol, crease, flat, corner = out[True]
+    assert abs(vol - 1.0) < 1e-4, vol                      # measured 1 + 5e-8
+    assert crease.max() <= 0.01 and corner.max() <= 0.01   # measured 1.2e-7
+    assert flat.max() < 0.01
+    vol, crease, flat, corner = out[False]
+    assert abs(vol - 1.0) < 0.01, vol
+    assert 0.5 < crease.max() < 1.0                        # measured 0.75
     assert flat.max() < 0.1
+
+
+def test02b_dual_contouring_falls_back_where_not_manifold(monkeypatch):
+    """Where two cells' patches would meet twice across a face, the mesher uses marching
+    cubes: forced here by making every case look so; the mesh is marching cubes' (its
+    triangle count) and still closed."""
+    from mitsdf.mesh import extract
+    s = scene('<shape type="sdf_sphere"><float name="radius" value="0.5"/></shape>')
+    v_mc, f_mc = mitsdf.mesh.mesh(s, step=0.1, creases=False)
+    table, count, twice = extract._patch_table()
+    monkeypatch.setattr(extract, "_PATCHES", (table, count, np.full_like(twice, 63)))
+    v, f = mitsdf.mesh.mesh(s, step=0.1)
+    assert len(f) == len(f_mc)
+    check_closed(v, f)
+
+
+def test02c_patch_table():
+    """The dual marching cubes table: the single-corner case has one patch of 3 crossings,
+    two opposite corners two patches, a face-diagonal pair two (inside corners cut off
+    alone), the complement of that one (its outside corners joined across the face)."""
+    from mitsdf.mesh import extract
+    table, count, twice = extract._patch_table()
+    assert count[0] == count[255] == 0
+    assert count[1] == 1 and (table[1] >= 0).sum() == 3
+    assert count[1 | 128] == 2                 # corners 0 and 7: opposite
+    assert count[1 | 8] == 2                   # corners 0 and 3 (x + 2y): a face's diagonal
+    assert count[255 & ~(1 | 8)] == 1
+    assert count.max() == 4
 
 
 def test03_union_composite_and_scaled_to_world():
@@ -212,8 +253,11 @@ def test06_plane_in_a_box_is_a_closed_slab():
     s = scene('<shape type="sdf_plane" id="floor"><float name="offset" value="-0.5"/>'
               '</shape>')
     v, f = mitsdf.mesh.mesh(s, step=h, box=((-1, -1, -1), (1, 1, 1)))
-    # The slab's 12 edges are creases cut by the mesh: 1.1% of the volume at this step.
-    assert abs(check_closed(v, f) / (2 * 2 * 0.5) - 1.0) < 0.02
+    # The slab's 12 edges are creases, kept by dual contouring (measured: the volume exact to
+    # 1e-15); marching cubes cuts them, 1.1% of the volume at this step.
+    assert abs(check_closed(v, f) / (2 * 2 * 0.5) - 1.0) < 1e-6
+    v_mc, f_mc = mitsdf.mesh.mesh(s, step=h, box=((-1, -1, -1), (1, 1, 1)), creases=False)
+    assert 0.005 < 1.0 - check_closed(v_mc, f_mc) / (2 * 2 * 0.5) < 0.02
     top = v[:, 1] > -0.9
     assert np.abs(v[top & (np.abs(v[:, 0]) < 0.9) & (np.abs(v[:, 2]) < 0.9), 1] + 0.5).max() \
         <= 1e-3 * h
@@ -252,8 +296,8 @@ def test07_cli_writes_ply_obj_stl(tmp_path, capsys):
     assert code == 0, err
     assert stdout.strip() == str(out)
     props, data, faces = read_ply(out)
-    assert props == ["x", "y", "z", "nx", "ny", "nz"]
-    v, n = data[:, :3].astype(np.float64), data[:, 3:].astype(np.float64)
+    assert props == ["x", "y", "z", "nx", "ny", "nz", "u", "v"]
+    v, n = data[:, :3].astype(np.float64), data[:, 3:6].astype(np.float64)
     assert np.abs(np.linalg.norm(v, axis=1) - 0.5).max() <= 1e-3 * 0.05 + 1e-6
     assert np.einsum("ij,ij->i", n, v / np.linalg.norm(v, axis=1)[:, None]).min() > 0.999
     check_closed(v, faces)
@@ -265,6 +309,16 @@ def test07_cli_writes_ply_obj_stl(tmp_path, capsys):
                            "--box=-1,-1,-1,1,1,1")
         assert code == 0, err
         assert path.stat().st_size > 0
+    # --no-creases: marching cubes, the slab's edges cut (more volume lost than with creases).
+    volumes = []
+    for extra in ([], ["--no-creases"]):
+        path = tmp_path / "slab.ply"
+        code, _, err = run(capsys, "mesh", xml, "-o", path, "--resolution", "16", "--quiet",
+                           "--shape", "floor", "--box=-1,-1,-1,1,1,1", *extra)
+        assert code == 0, err
+        _, data, fc = read_ply(path)
+        volumes.append(check_closed(data[:, :3].astype(np.float64), fc))
+    assert abs(volumes[0] - 2.0) < 1e-4 and volumes[1] < 2.0 - 0.01, volumes
     stl = (tmp_path / "all.stl").read_bytes()
     assert len(stl) == 84 + 50 * int(np.frombuffer(stl[80:84], "<u4")[0])
     obj = (tmp_path / "all.obj").read_text().splitlines()
@@ -317,3 +371,62 @@ def test09_writer_leaves_nothing_half_written(tmp_path, monkeypatch):
     assert os.listdir(tmp_path) == []
     with pytest.raises(ValueError, match="extension"):
         mitsdf.mesh.write(str(tmp_path / "x.dae"), v, f)
+
+
+def sphere_uv64(l):
+    """Mitsuba's sphere parameterisation of the local point l, float64: u = atan2(y, x) in
+    turns [0, 1), v = acos(z / |l|) / pi."""
+    u = np.arctan2(l[:, 1], l[:, 0]) / (2 * math.pi)
+    u = np.where(u < 0, u + 1, u)
+    return np.stack([u, np.arccos(np.clip(l[:, 2] / np.linalg.norm(l, axis=1), -1, 1))
+                     / math.pi], 1)
+
+
+def test10_uv_in_the_ply_read_by_mitsuba(tmp_path, capsys):
+    """``mitsdf mesh`` writes u, v vertex properties where the shape has a parameterisation:
+    read back by Mitsuba's ``ply`` loader as vertex_texcoords, equal to the float64
+    parameterisation at the vertices. A sphere placed by a rotating and translating to_world
+    (uv in its local frame), a union of two spheres (the nearest child's uv), and the Menger
+    sponge (no parameterisation: no u, v)."""
+    rot = '<rotate x="1" angle="30"/><translate value="0.2, -0.1, 0.3"/>'
+    cases = {
+        "ball": ('<shape type="sdf_sphere" id="ball"><float name="radius" value="0.5"/>'
+                 f'<transform name="to_world">{rot}</transform></shape>'),
+        "pair": ('<shape type="sdf_union" id="pair">'
+                 '<shape type="sdf_sphere"><float name="radius" value="0.4"/></shape>'
+                 '<shape type="sdf_sphere"><float name="radius" value="0.3"/>'
+                 '<point name="center" value="0.5, 0.1, 0"/></shape></shape>'),
+        "sponge": '<shape type="sdf_menger" id="sponge"><float name="size" value="0.5"/></shape>',
+    }
+    a = math.radians(30)
+    r = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+    for name, body in cases.items():
+        xml = tmp_path / f"{name}.xml"
+        xml.write_text(f'<scene version="3.0.0">{body}</scene>')
+        out = tmp_path / f"{name}.ply"
+        code, _, err = run(capsys, "mesh", xml, "-o", out, "--step", "0.05", "--quiet")
+        assert code == 0, err
+        mesh = mi.load_dict({"type": "ply", "filename": str(out)})
+        params = mi.traverse(mesh)
+        v = np.array(params["vertex_positions"], np.float64).reshape(-1, 3)
+        if name == "sponge":
+            assert dr.width(params["vertex_texcoords"]) == 0
+            assert read_ply(out)[0] == ["x", "y", "z", "nx", "ny", "nz"]
+            continue
+        uv = np.array(params["vertex_texcoords"], np.float64).reshape(-1, 2)
+        assert uv.shape == (len(v), 2)
+        if name == "ball":
+            local = (v - [0.2, -0.1, 0.3]) @ r      # to_local: the inverse rotation
+            ref = sphere_uv64(local)
+        else:
+            c1, c2 = np.zeros(3), np.array([0.5, 0.1, 0])
+            d1 = np.abs(np.linalg.norm(v - c1, axis=1) - 0.4)
+            d2 = np.abs(np.linalg.norm(v - c2, axis=1) - 0.3)
+            ref = np.where((d1 <= d2)[:, None], sphere_uv64(v - c1), sphere_uv64(v - c2))
+            assert (d1 <= d2).any() and (d2 < d1).any()
+        du = np.abs(uv - ref)
+        du[:, 0] = np.minimum(du[:, 0], 1 - du[:, 0])   # u wraps at the seam
+        # Away from the seam where both children are as near (the crease of the union).
+        clear = np.ones(len(v), bool) if name == "ball" else np.abs(d1 - d2) > 1e-4
+        assert du[clear].max() < 1e-5, (name, du[clear].max())
+        assert clear.sum() > 0.9 * len(v)

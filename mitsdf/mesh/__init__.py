@@ -2,7 +2,7 @@
 
 This room holds the mesher (``mitsdf.mesh.extract``: the world field of a scene's SDF shapes
 evaluated with Dr.Jit near the surface only, marching cubes, vertices moved onto the zero set),
-the mesh writers (``mitsdf.mesh.files``: binary PLY with per-vertex normals, OBJ, binary
+the mesh writers (``mitsdf.mesh.files``: binary PLY with per-vertex normals and uv, OBJ, binary
 STL, written atomically) and the bake (``mitsdf.mesh.bake``: a scene whose SDF shapes are
 meshes, for Mitsuba's own integrators). ``mitsdf mesh`` and ``mitsdf render --bake``
 (mitsdf/cli.py) are the command-line faces.
@@ -16,7 +16,7 @@ from ``plugins/`` nor the integrators: a shape is meshed from its ``ShapeRecord`
 """
 
 from mitsdf.mesh.bake import bake
-from mitsdf.mesh.extract import Field, field, mesh
+from mitsdf.mesh.extract import Field, field, mesh, uv
 from mitsdf.mesh.files import FORMATS, write
 
-__all__ = ["mesh", "field", "Field", "write", "FORMATS", "bake"]
+__all__ = ["mesh", "uv", "field", "Field", "write", "FORMATS", "bake"]

@@ -4,17 +4,19 @@ so that Mitsuba's own integrators (``path``, ``direct``, ``aov``, ``volpath``,
 
 Each SDF shape becomes a ``mi.Mesh`` of the same id: ``mitsdf.mesh.mesh(shape, step,
 normals=True)`` in world space (its ``to_world`` already applied), per-vertex normals from the
-field's gradient (smooth shading), and the SDF shape's own BSDF object (not a copy: a
+field's gradient (smooth shading), uv from the shape's parameterisation where it has one
+(``mitsdf.mesh.uv``: textures read it), and the SDF shape's own BSDF object (not a copy: a
 parameter edited through one scene's ``mi.traverse`` is edited in both). Everything else is
 the very objects of the scene, handed to ``mi.load_dict``: the integrator, the sensors (with
 their films and samplers), the native shapes (with their area emitters and media) and the
 emitters not attached to a shape (environment, point, directional lights).
 
 What a bake loses: the exact surface. The mesh's vertices lie on the zero set (within 1e-4
-step), but its flat triangles cut inside a curved surface between them (up to about
-step^2 / (3 R) on a sphere of radius R, measured at the triangles' centroids) and round
-creases off (surface points up to 0.64 step from the mesh, docs/bench/meshes.md); a hit, a
-shadow or a normal on the mesh carries that error. Derivatives with respect to the SDF
+step) and on its creases (dual contouring), but its flat triangles cut inside a curved
+surface between them (up to about step^2 / (3 R) on a sphere of radius R, measured at the
+triangles' centroids; a curved crease by a few hundredths of a step, docs/bench/meshes.md);
+a hit, a shadow or a normal on the mesh carries that error; a triangle across a uv seam
+interpolates uv across the whole range. Derivatives with respect to the SDF
 shape's parameters are gone too (the mesh is a constant; ``prb_projective`` differentiates
 its vertices, not the field).
 
@@ -28,7 +30,7 @@ import math
 import mitsuba as mi
 import numpy as np
 
-from mitsdf.mesh.extract import mesh as extract_mesh
+from mitsdf.mesh.extract import mesh as extract_mesh, uv as extract_uv
 from mitsdf.shape_record import is_sdf_shape
 
 
@@ -42,18 +44,23 @@ def _unbounded(shape):
 
 def baked_mesh(shape, step, box=None):
     """The ``mi.Mesh`` of one SDF shape: world-space triangles at ``step``, per-vertex normals
-    from the field's gradient, the shape's own BSDF, the shape's id."""
+    from the field's gradient, uv where the shape has a parameterisation, the shape's own
+    BSDF, the shape's id."""
     kwargs = {"box": box} if box is not None and _unbounded(shape) else {}
     v, f, n = extract_mesh(shape, step=step, normals=True, **kwargs)
+    uv = extract_uv(shape, v, **kwargs)
     props = mi.Properties()
     if shape.bsdf() is not None:
         props["bsdf"] = shape.bsdf()
-    m = mi.Mesh(shape.id(), len(v), len(f), props, has_vertex_normals=True)
+    m = mi.Mesh(shape.id(), len(v), len(f), props, has_vertex_normals=True,
+                has_vertex_texcoords=uv is not None)
     m.set_id(shape.id())
     params = mi.traverse(m)
     params["vertex_positions"] = mi.Float(np.ascontiguousarray(v, np.float32).ravel())
     params["vertex_normals"] = mi.Float(np.ascontiguousarray(n, np.float32).ravel())
     params["faces"] = mi.UInt32(np.ascontiguousarray(f, np.uint32).ravel())
+    if uv is not None:
+        params["vertex_texcoords"] = mi.Float(np.ascontiguousarray(uv, np.float32).ravel())
     params.update()
     return m
 

@@ -16,18 +16,27 @@
    1-Lipschitz) and is filled with that constant (its sign is the block's). Only the other
    blocks' samples are evaluated, with Dr.Jit, in batches of ``BATCH`` points (one kernel,
    compiled once and reused).
-3. Triangles: scikit-image's ``measure.marching_cubes`` (Lewiner) on that assembled grid, in
-   one call, so vertices on shared cell edges are one vertex: the mesh is watertight where
-   the surface lies inside the grid (it always does: the grid has two steps of margin
-   outside every box). Its winding, with ``gradient_direction="descent"`` on this grid
-   (indexed x, y, z; F < 0 inside), is counter-clockwise seen from outside: outward normals
-   (checked by the signed volume in tests/test_mesh.py).
+3. Triangles, with ``creases=True`` (the default): dual contouring. Each grid edge whose
+   ends differ in sign is a crossing, found along the edge by Illinois false position
+   (``CROSSING_STEPS``) with the field's normal there (central differences, half-width
+   ``HERMITE_FD`` steps). Each cell crossed holds one vertex per surface patch (the patches
+   of Nielson's dual marching cubes: the cell's crossings joined face by face; on an
+   ambiguous face each inside corner is cut off alone, a rule of the face, so both of its
+   cells agree): the minimiser of the quadratic error sum (n . (v - x))^2 over the patch's
+   crossings (Ju et al. 2002), solved about their mass point with eigenvalues below
+   ``QEF_CUT`` of the largest dropped (Lindstrom's truncated pseudo-inverse: a flat patch
+   gives a point on its plane, two planes a point on their crease, three the corner), and
+   clamped to the cell. Each crossing edge gives a quad of the four cells' vertices, wound
+   with the outward normal, split into two triangles along the diagonal whose midpoint lies
+   nearer the surface (along a crease, the crease). The mesh is closed and every edge in two
+   faces once each way, unless two cells' patches would meet twice across their shared face
+   (a non-manifold edge): then, and with ``creases=False``, scikit-image's
+   ``measure.marching_cubes`` (Lewiner) on the same grid, whose winding with
+   ``gradient_direction="descent"`` (indexed x, y, z; F < 0 inside) is outward. Marching
+   cubes cuts a crease by up to 0.75 step; dual contouring keeps it (docs/bench/meshes.md).
 4. Vertices moved onto the zero set by Newton steps along the gradient (central differences,
    half-width ``FD`` steps, evaluated in the same batch as the field), each move at most one
-   step, until |F| <= ``NEWTON_TOL`` * step.
-
-Creases (box edges, CSG edges) are not placed on the crease: a vertex lies on the surface,
-but a triangle across a crease cuts it (see docs/bench/meshes.md for the distance).
+   step, until |F| <= ``NEWTON_TOL`` * step. A vertex on a crease has F = 0 already.
 
 The grid is dense (float32): about 4 bytes per sample of the bounding box; above
 ``MAX_SAMPLES`` samples a step is refused.
@@ -51,6 +60,9 @@ FD = 0.05                    # central differences' half-width, in steps
 GRID_OFFSET = 1.0 / math.pi  # of a step: the grid's samples avoid round coordinates
 MARGIN = 2                   # steps of grid outside the bounding box
 MAX_SAMPLES = 400_000_000    # 1.6 GB of float32 grid
+CROSSING_STEPS = 3           # Illinois steps along a grid edge to its crossing (creases)
+HERMITE_FD = 0.01            # the crossings' normals: central differences, in steps
+QEF_CUT = 0.01               # eigenvalues of the quadratic error below this fraction dropped
 
 
 def _name(shape):
@@ -133,6 +145,36 @@ class Field:
                 out[s:s + BATCH] = f.numpy()
         return out
 
+    def has_uv(self):
+        return any(r.uv is not None for r, _, _, _ in self.parts)
+
+    def uv(self, points):
+        """The parameterisation's uv (float64 (N, 2)) at ``points`` on the surface: that of
+        the shape whose field is the smallest there (its record's uv at the centred local
+        point, as ``mitsdf.shape_trace.surface_uv`` at a hit; a composite's is its nearest
+        child's); (0, 0) where that shape has none. None where no shape has one."""
+        if not self.has_uv():
+            return None
+        pts = np.ascontiguousarray(points, dtype=np.float32)
+        out = np.zeros((len(pts), 2))
+        with dr.suspend_grad():
+            for s in range(0, len(pts), BATCH):
+                p = pts[s:s + BATCH]
+                x = mi.Point3f(mi.Float(p[:, 0]), mi.Float(p[:, 1]), mi.Float(p[:, 2]))
+                best, uv = None, mi.Point2f(0.0)
+                for r, unit, lo, hi in self.parts:
+                    q = mi.Vector3f(r.values["to_local"] @ x - r.values["center"])
+                    d = dr.abs(r.local_distance(q) * unit)
+                    here = mi.Point2f(0.0) if r.uv is None else mi.Point2f(r.uv(q, r.params)[0])
+                    if best is None:
+                        best, uv = d, here
+                    else:
+                        nearer = d < best
+                        best, uv = dr.select(nearer, d, best), dr.select(nearer, here, uv)
+                dr.eval(uv)
+                out[s:s + BATCH] = np.stack([uv.x.numpy(), uv.y.numpy()], 1)
+        return out
+
     def value_and_gradient(self, points, eps):
         """F and its gradient (central differences of half-width ``eps``) at ``points``,
         in one batch of 7 N points."""
@@ -200,8 +242,15 @@ def field(shape_or_scene, shape_id=None, box=None):
     return Field(shapes, box)
 
 
+def uv(shape_or_scene, vertices, shape_id=None, box=None):
+    """uv (float64 (N, 2)) of the parameterisation at mesh vertices (``Field.uv``; the same
+    arguments as ``mesh``), or None where no shape meshed has one. A triangle across a seam
+    (u wrapping from 1 to 0) interpolates across the whole range: vertices are not split."""
+    return field(shape_or_scene, shape_id, box).uv(vertices)
+
+
 def mesh(shape_or_scene, step=None, resolution=None, shape_id=None, box=None, progress=None,
-         normals=False):
+         normals=False, creases=True):
     """Triangles of every SDF shape of a loaded scene (or one shape, or the one with id
     ``shape_id``) in world space: (vertices float64 (N, 3), faces int64 (M, 3)), watertight,
     outward-oriented, vertices within ``NEWTON_TOL`` step of the zero set.
@@ -210,7 +259,8 @@ def mesh(shape_or_scene, step=None, resolution=None, shape_id=None, box=None, pr
     of the bounding box (default ``DEFAULT_RESOLUTION``). ``box`` = (lo, hi): the region
     meshed, the solid cut to it (required for an unbounded shape such as ``sdf_plane``).
     ``progress``: called as progress(fraction, stage) as the work goes. ``normals``: also
-    return the unit gradient at each vertex (N, 3), the third item."""
+    return the unit gradient at each vertex (N, 3), the third item. ``creases``: dual
+    contouring, vertices on creases and corners (False: marching cubes, which rounds them)."""
     if step is not None and resolution is not None:
         raise ValueError("give step or resolution, not both")
     if step is not None and not (isinstance(step, (int, float)) and math.isfinite(step)
@@ -226,12 +276,18 @@ def mesh(shape_or_scene, step=None, resolution=None, shape_id=None, box=None, pr
     h = float(step) if step is not None else float(
         (hi - lo).max() / (resolution or DEFAULT_RESOLUTION))
     vol, origin = _grid(f, lo, hi, h, report)
-    verts, faces = _triangles(vol, origin, h)
-    if len(faces) == 0:
+    if vol.min() >= 0.0 or vol.max() <= 0.0:
         raise ValueError(f"no surface found at step {h:g}: the shapes miss the box, or are "
                          "thinner than the step")
     report(0.0, "surface")
-    verts, n = _project(f, verts, h)
+    dual = _dual_contour(f, vol, origin, h) if creases else None
+    if dual is None:
+        verts, faces = _triangles(vol, origin, h)
+        verts, n = _project(f, verts, h)
+    else:
+        verts, quads = dual
+        verts, n = _project(f, verts, h)
+        faces = _split(f, verts, quads)
     report(1.0, "surface")
     faces = faces.astype(np.int64)
     return (verts, faces, n) if normals else (verts, faces)
@@ -305,3 +361,212 @@ def _project(f, verts, h):
     _, g = f.value_and_gradient(v, eps)
     n = g / np.maximum(np.linalg.norm(g, axis=1), 1e-30)[:, None]
     return v, n
+
+# ---- dual contouring: one vertex per surface patch of a cell, on the crease ----------------
+
+def _others(a):
+    return [x for x in range(3) if x != a]
+
+
+def _cube():
+    """The cube's 12 edges (corner pairs; corner c = x + 2 y + 4 z, edge a * 4 + b1 + 2 b2
+    with b1, b2 the bits of the other two axes, ascending) and its 6 faces (4 corners in a
+    cycle, the 4 edges between consecutive ones)."""
+    edges = []
+    for a in range(3):
+        o = _others(a)
+        for k in range(4):
+            c0 = [0, 0, 0]
+            c0[o[0]], c0[o[1]] = k & 1, k >> 1
+            c1 = list(c0)
+            c1[a] = 1
+            edges.append((c0[0] + 2 * c0[1] + 4 * c0[2], c1[0] + 2 * c1[1] + 4 * c1[2]))
+    index = {frozenset(e): i for i, e in enumerate(edges)}
+    faces = []
+    for a in range(3):
+        o = _others(a)
+        for s in range(2):
+            cs = []
+            for u, v in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                c = [0, 0, 0]
+                c[a], c[o[0]], c[o[1]] = s, u, v
+                cs.append(c[0] + 2 * c[1] + 4 * c[2])
+            faces.append((cs, [index[frozenset((cs[i], cs[(i + 1) % 4]))] for i in range(4)]))
+    return edges, faces
+
+
+def _patch_table():
+    """For each of the 256 inside/outside cases of a cell's corners: which surface patch
+    (0, 1, ...) each of its 12 edges belongs to (-1: no crossing), the count of patches, and
+    the faces a patch crosses twice (bit f set). On a face the crossings are paired by the
+    contour there: the unique pair, or on an ambiguous face (diagonal corners inside) each
+    inside corner cut off on its own, a rule of the face alone, so the two cells that share
+    it agree. A patch is a cycle of crossings joined through the faces (Nielson's dual
+    marching cubes)."""
+    edges, faces = _cube()
+    table = -np.ones((256, 12), np.int64)
+    count = np.zeros(256, np.int64)
+    twice = np.zeros(256, np.int64)
+    for case in range(256):
+        inside = [(case >> c) & 1 for c in range(8)]
+        changing = [inside[a] != inside[b] for a, b in edges]
+        parent = list(range(12))
+
+        def find(x):
+            while parent[x] != x:
+                x = parent[x]
+            return x
+        pairs_of = []
+        for cs, es in faces:
+            sc = [e for e in es if changing[e]]
+            if len(sc) == 2:
+                pairs = [tuple(sc)]
+            elif len(sc) == 4:
+                pairs = [(es[(i - 1) % 4], es[i]) for i in range(4) if inside[cs[i]]]
+            else:
+                pairs = []
+            pairs_of.append(pairs)
+            for p, q in pairs:
+                parent[find(p)] = find(q)
+        roots = {}
+        for e in range(12):
+            if changing[e]:
+                table[case, e] = roots.setdefault(find(e), len(roots))
+        count[case] = len(roots)
+        for fi, pairs in enumerate(pairs_of):
+            if len(pairs) == 2 and table[case, pairs[0][0]] == table[case, pairs[1][0]]:
+                twice[case] |= 1 << fi
+    return table, count, twice
+
+
+_PATCHES = None
+
+
+def _dual_contour(f, vol, origin, h):
+    """Vertices (one per surface patch of each cell crossed, the minimiser of the quadratic
+    error of its crossings' tangent planes, clamped to the cell) and quads (one per grid edge
+    whose ends differ in sign, joining the patches of the four cells around it, wound with
+    the outward normal), or None where two cells' patches would share a face twice (a
+    non-manifold edge; the caller falls back to marching cubes)."""
+    global _PATCHES
+    if _PATCHES is None:
+        _PATCHES = _patch_table()
+    table, count, twice = _PATCHES
+    inside = vol < 0.0
+    n = np.array(vol.shape)
+    cells = tuple(n - 1)
+    case = np.zeros(cells, np.uint8)
+    for c in range(8):
+        x, y, z = c & 1, (c >> 1) & 1, c >> 2
+        case |= inside[x:x + cells[0], y:y + cells[1], z:z + cells[2]].astype(np.uint8) << c
+    flat = case.reshape(-1)
+    active = np.flatnonzero((flat != 0) & (flat != 255))
+    acase = flat[active].astype(np.int64)
+    del case, flat
+    # Non-manifold where a patch crosses a face twice from both of its cells.
+    bad = np.flatnonzero(twice[acase])
+    for a in range(3):
+        for side in (0, 1):
+            mine = bad[(twice[acase[bad]] >> (2 * a + side)) & 1 == 1]
+            if len(mine) == 0:
+                continue
+            cell = np.stack(np.unravel_index(active[mine], cells), 1)
+            cell[:, a] += 2 * side - 1
+            ok = (cell[:, a] >= 0) & (cell[:, a] < cells[a])
+            nb = np.ravel_multi_index(cell[ok].T, cells)
+            pos = np.clip(np.searchsorted(active, nb), 0, len(active) - 1)
+            hit = active[pos] == nb
+            if np.any(hit & ((twice[acase[pos]] >> (2 * a + 1 - side)) & 1 == 1)):
+                return None
+    per = count[acase]
+    base = np.concatenate([[0], np.cumsum(per)[:-1]])
+    vcell = np.repeat(active, per)
+    nv = int(per.sum())
+
+    quads, points, normals_at = [], [], []
+    for a in range(3):
+        o = _others(a)
+        lo_sl = [slice(None)] * 3
+        hi_sl = [slice(None)] * 3
+        lo_sl[a], hi_sl[a] = slice(0, -1), slice(1, None)
+        p = np.stack(np.nonzero(inside[tuple(lo_sl)] != inside[tuple(hi_sl)]), 1)
+        if len(p) == 0:
+            continue
+        q = p.copy()
+        q[:, a] += 1
+        f0 = vol[tuple(p.T)].astype(np.float64)
+        f1 = vol[tuple(q.T)].astype(np.float64)
+        # The crossing along the edge: Illinois false position from the grid's values.
+        ta, fa, tb, fb = np.zeros(len(p)), f0, np.ones(len(p)), f1
+        for _ in range(CROSSING_STEPS):
+            t = tb - fb * (tb - ta) / (fb - fa)
+            x = origin + p * h
+            x[:, a] += t * h
+            ft = f.evaluate(x).astype(np.float64)
+            flip = ft * fb < 0
+            ta, fa = np.where(flip, tb, ta), np.where(flip, fb, 0.5 * fa)
+            tb, fb = t, ft
+        x = origin + p * h
+        x[:, a] += np.clip(tb, 0.0, 1.0) * h
+        g = f.gradient(x, HERMITE_FD * h)
+        g /= np.maximum(np.linalg.norm(g, axis=1), 1e-30)[:, None]
+        vid = np.empty((len(p), 4), np.int64)
+        for k, (db, dc) in enumerate(((0, 0), (1, 0), (1, 1), (0, 1))):
+            cell = p.copy()
+            cell[:, o[0]] -= db
+            cell[:, o[1]] -= dc
+            pos = np.searchsorted(active, np.ravel_multi_index(cell.T, cells))
+            vid[:, k] = base[pos] + table[acase[pos], 4 * a + db + 2 * dc]
+        # (0,0), (1,0), (1,1), (0,1) turn about +a for a = x, z and about -a for a = y; the
+        # outward normal is +a where the edge's lower end is inside.
+        reverse = inside[tuple(p.T)] != (a != 1)
+        vid[reverse] = vid[reverse][:, ::-1]
+        quads.append(vid)
+        points.append(x)
+        normals_at.append(g)
+    quads = np.concatenate(quads)
+    x = np.concatenate(points)
+    g = np.concatenate(normals_at)
+    # The quadratic error of each vertex: sum over its crossings of (n . (v - x))^2.
+    owner = quads.reshape(-1)
+    xs, gs = np.repeat(x, 4, axis=0), np.repeat(g, 4, axis=0)
+    ata = np.empty((nv, 3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            ata[:, i, j] = ata[:, j, i] = np.bincount(owner, gs[:, i] * gs[:, j], nv)
+    d = np.einsum("ij,ij->i", gs, xs)
+    atb = np.stack([np.bincount(owner, gs[:, i] * d, nv) for i in range(3)], 1)
+    m = np.stack([np.bincount(owner, xs[:, i], nv) for i in range(3)], 1)
+    m /= np.maximum(np.bincount(owner, None, nv), 1)[:, None]
+    w, u = np.linalg.eigh(ata)
+    keep = w > QEF_CUT * w[:, -1:]
+    inv = np.where(keep, 1.0 / np.where(keep, w, 1.0), 0.0)
+    r = atb - np.einsum("nij,nj->ni", ata, m)
+    v = m + np.einsum("nij,nj->ni", u, inv * np.einsum("nji,nj->ni", u, r))
+    lo = origin + np.stack(np.unravel_index(vcell, cells), 1) * h
+    v = np.clip(v, lo, lo + h)
+    return v, quads
+
+
+def _split(f, v, quads):
+    """Each quad as two triangles, split along the diagonal whose midpoint lies nearer the
+    surface (|F| there: along a crease, the crease), unless that gives a triangle of no
+    area."""
+    q = quads
+    mid = np.concatenate([0.5 * (v[q[:, 0]] + v[q[:, 2]]), 0.5 * (v[q[:, 1]] + v[q[:, 3]])])
+    fm = np.abs(f.evaluate(mid)).reshape(2, -1)
+    t02 = [q[:, [0, 1, 2]], q[:, [0, 2, 3]]]
+    t13 = [q[:, [0, 1, 3]], q[:, [1, 2, 3]]]
+
+    def flat(tris):
+        out = np.zeros(len(q), bool)
+        for t in tris:
+            a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+            out |= np.linalg.norm(np.cross(b - a, c - a), axis=1) == 0.0
+        return out
+    use02 = fm[0] <= fm[1]
+    f02, f13 = flat(t02), flat(t13)
+    use02 = np.where(f02 & ~f13, False, np.where(f13 & ~f02, True, use02))
+    first = np.where(use02[:, None], t02[0], t13[0])
+    second = np.where(use02[:, None], t02[1], t13[1])
+    return np.concatenate([first, second])

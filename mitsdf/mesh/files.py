@@ -1,4 +1,4 @@
-"""Mesh writers: binary little-endian PLY (with per-vertex normals), OBJ, binary STL.
+"""Mesh writers: binary little-endian PLY (with per-vertex normals and uv), OBJ, binary STL.
 
 NumPy writers, no dependency: each file is written to a temporary file in the same folder and
 renamed onto ``path`` (``os.replace``), so a failed or interrupted write leaves nothing
@@ -13,7 +13,7 @@ import numpy as np
 FORMATS = (".ply", ".obj", ".stl")
 
 
-def _check(vertices, faces, normals):
+def _check(vertices, faces, normals, uv=None):
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces)
     if v.ndim != 2 or v.shape[1] != 3:
@@ -25,18 +25,24 @@ def _check(vertices, faces, normals):
         n = np.asarray(normals, np.float64)
         if n.shape != v.shape:
             raise ValueError(f"normals must be (N, 3) like the vertices (got {n.shape})")
-    return v, f.astype(np.int64), n
+    t = None
+    if uv is not None:
+        t = np.asarray(uv, np.float64)
+        if t.shape != (len(v), 2):
+            raise ValueError(f"uv must be (N, 2), one per vertex (got {t.shape})")
+    return v, f.astype(np.int64), n, t
 
 
-def _ply(out, v, f, n):
-    props = ["x", "y", "z"] + (["nx", "ny", "nz"] if n is not None else [])
+def _ply(out, v, f, n, t):
+    props = ["x", "y", "z"] + (["nx", "ny", "nz"] if n is not None else []) + (
+        ["u", "v"] if t is not None else [])
     header = ["ply", "format binary_little_endian 1.0", "comment mitsdf mesh",
               f"element vertex {len(v)}"]
     header += [f"property float {p}" for p in props]
     header += [f"element face {len(f)}", "property list uchar int vertex_indices",
                "end_header"]
     out.write(("\n".join(header) + "\n").encode("ascii"))
-    data = v if n is None else np.hstack([v, n])
+    data = np.hstack([a for a in (v, n, t) if a is not None])
     out.write(np.ascontiguousarray(data, "<f4").tobytes())
     rec = np.empty(len(f), dtype=[("n", "u1"), ("i", "<i4", (3,))])
     rec["n"] = 3
@@ -44,18 +50,25 @@ def _ply(out, v, f, n):
     out.write(rec.tobytes())
 
 
-def _obj(out, v, f, n):
+def _obj(out, v, f, n, t):
     out.write(b"# mitsdf mesh\n")
     np.savetxt(out, v, fmt="v %.9g %.9g %.9g")
+    if t is not None:
+        np.savetxt(out, t, fmt="vt %.9g %.9g")
     if n is not None:
         np.savetxt(out, n, fmt="vn %.6g %.6g %.6g")
-        i = f + 1
-        np.savetxt(out, np.repeat(i, 2, axis=1), fmt="f %d//%d %d//%d %d//%d")
+    i = f + 1
+    if n is not None and t is not None:
+        np.savetxt(out, np.repeat(i, 3, axis=1), fmt="f" + " %d/%d/%d" * 3)
+    elif n is not None:
+        np.savetxt(out, np.repeat(i, 2, axis=1), fmt="f" + " %d//%d" * 3)
+    elif t is not None:
+        np.savetxt(out, np.repeat(i, 2, axis=1), fmt="f" + " %d/%d" * 3)
     else:
-        np.savetxt(out, f + 1, fmt="f %d %d %d")
+        np.savetxt(out, i, fmt="f %d %d %d")
 
 
-def _stl(out, v, f, n):
+def _stl(out, v, f, n, t):
     tri = v[f]                                  # (M, 3, 3)
     normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     length = np.linalg.norm(normal, axis=1, keepdims=True)
@@ -69,22 +82,23 @@ def _stl(out, v, f, n):
     out.write(rec.tobytes())
 
 
-def write(path, vertices, faces, normals=None):
-    """Write the mesh to ``path``: .ply (binary little-endian, normals as nx ny nz where
-    given), .obj (normals as vn where given) or .stl (binary; face normals from the winding).
+def write(path, vertices, faces, normals=None, uv=None):
+    """Write the mesh to ``path``: .ply (binary little-endian, normals as nx ny nz and uv as
+    u v where given, the names Mitsuba's ``ply`` reads), .obj (normals as vn, uv as vt where
+    given) or .stl (binary; face normals from the winding; no uv).
     Atomic: a temporary file in the same folder, renamed onto ``path``."""
     ext = os.path.splitext(path)[1].lower()
     if ext not in FORMATS:
         raise ValueError(f"cannot write {path!r}: the format is chosen by the extension, one "
                          f"of {', '.join(FORMATS)}")
-    v, f, n = _check(vertices, faces, normals)
+    v, f, n, t = _check(vertices, faces, normals, uv)
     writer = {".ply": _ply, ".obj": _obj, ".stl": _stl}[ext]
     folder = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".",
                                suffix=".part")
     try:
         with os.fdopen(fd, "wb") as out:
-            writer(out, v, f, n)
+            writer(out, v, f, n, t)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
