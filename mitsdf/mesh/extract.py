@@ -285,9 +285,21 @@ def mesh(shape_or_scene, step=None, resolution=None, shape_id=None, box=None, pr
         verts, faces = _triangles(vol, origin, h)
         verts, n = _project(f, verts, h)
     else:
-        verts, quads = dual
+        verts, quads, mass = dual
         verts, n = _project(f, verts, h)
-        faces = _split(f, verts, quads)
+        # Two vertices may land on one point (two cells' vertices on the same point of a
+        # crease): distinct in the mesh, one once a file's corners are welded by position.
+        # Those after the first start again from their crossings' mass point instead.
+        for _ in range(2):
+            again = _coincident(verts)
+            if len(again) == 0:
+                break
+            verts[again], n[again] = _project(f, mass[again], h)
+        if len(_coincident(verts)):
+            verts, faces = _triangles(vol, origin, h)
+            verts, n = _project(f, verts, h)
+        else:
+            faces = _split(f, verts, quads)
     report(1.0, "surface")
     faces = faces.astype(np.int64)
     return (verts, faces, n) if normals else (verts, faces)
@@ -545,7 +557,15 @@ def _dual_contour(f, vol, origin, h):
     v = m + np.einsum("nij,nj->ni", u, inv * np.einsum("nji,nj->ni", u, r))
     lo = origin + np.stack(np.unravel_index(vcell, cells), 1) * h
     v = np.clip(v, lo, lo + h)
-    return v, quads
+    return v, quads, m
+
+
+def _coincident(v):
+    """The vertices whose float32 position an earlier vertex already has."""
+    _, first = np.unique(np.asarray(v, np.float32), axis=0, return_index=True)
+    keep = np.zeros(len(v), bool)
+    keep[first] = True
+    return np.flatnonzero(~keep)
 
 
 def _split(f, v, quads):
