@@ -21,6 +21,10 @@ def opaque_values(spec):
         if kind is mi.Transform4f:
             value = mi.Transform4f(value)
             dr.make_opaque(value)
+        elif kind is mi.Float and np.ndim(value) == 1:
+            # An array of many values (sdf_grid's), which dr.opaque does not take: evaluated
+            # from aligned memory, here in the order of spec like the others.
+            value = from_numpy(mi.Float, value)
         else:
             value = dr.opaque(kind, value)
         out[name] = value

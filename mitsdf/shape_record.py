@@ -161,7 +161,10 @@ def widened(record, width):
         return dr.gather(mi.Float, v, idx)
 
     def widen(value):
-        if not dr.grad_enabled(value) or dr.width(value) == width:
+        # Only one-lane values are broadcast: an array of many values (sdf_grid's) is read
+        # by gathers, whose adjoint is a scatter-add already.
+        if not dr.grad_enabled(value) or dr.width(value) in (width,) or (
+                isinstance(value, mi.Float) and dr.width(value) != 1):
             return value
         if isinstance(value, mi.Transform4f):
             def mat(m):

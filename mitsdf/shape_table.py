@@ -21,6 +21,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from mitsdf import kernel_data
 from mitsdf.shape_record import bounds_of
 
 
@@ -55,6 +56,7 @@ class Family:
     members: list           # global indices (into ShapeTable.shapes) of its shapes
     params: dict            # name -> (Dr.Jit type, stacked NumPy data)
     values: dict            # name -> (Dr.Jit type, stacked NumPy data)
+    whole: frozenset = frozenset()  # params that are one array each, not gathered per lane
 
     @classmethod
     def of(cls, records, members):
@@ -63,13 +65,21 @@ class Family:
         def stack(key):
             return {name: (first.host[name][0], np.stack([r.host[name][1] for r in records]))
                     for name in getattr(first, key)}
-        return cls(first, members, stack("params"), stack("values"))
+        params = stack("params")
+        # An array of many values (sdf_grid's) is read whole by its gathers, never per lane:
+        # such a shape has a family of its own (its key says so).
+        whole = {k for k, (kind, data) in params.items() if kind is mi.Float and data.ndim == 2}
+        assert not whole or len(records) == 1, "a family of arrays has one member"
+        params = {k: ((kind, data[0]) if k in whole else (kind, data))
+                  for k, (kind, data) in params.items()}
+        return cls(first, members, params, stack("values"), frozenset(whole))
 
     def gather(self, index, active=True):
         """The record of shape ``members[index]`` on each lane."""
         g = {k: dr.gather(kind, _array(kind, data), index, active)
              for k, (kind, data) in self.values.items()}
-        p = {k: dr.gather(kind, _array(kind, data), index, active)
+        p = {k: (kernel_data.from_numpy(kind, data) if k in self.whole
+                 else dr.gather(kind, _array(kind, data), index, active))
              for k, (kind, data) in self.params.items()}
         bound, shadow = bounds_of(g)
         return replace(self.record, params=p, values=g, bound=bound, shadow_bound=shadow)
