@@ -45,6 +45,12 @@ directions, so |grad G|^2 = (a^2 |grad a|^2 + b^2) / (a^2 + b^2) <= 1) and at mo
 distance to the solid (for a surface point s, |q - s|^2 >= b^2 + |c - s|^2 and |c - s| >= a),
 so it is a safe bound everywhere, with the same zeros as f in the cube.
 
+Why gathers, not ``mi.Texture3f``: with linear filtering (``use_accel=False``) the texture is
+differentiable in its tensor too, but it is cell-centred (a vertex-centred value needs u = (q
+(res - 1) + 0.5) / res, whose rounding moved values by up to 7.9e-6 on a random 64^3 grid)
+and no faster: 2,000,000 random points of a 64^3 grid, medians of 5 interleaved, 55.6 ms by
+the 8 gathers here against 56.0 ms by ``Texture3f.eval`` (llvm_ad_rgb, 2 shared cores).
+
 Gradients: the values are gathered from a flat opaque ``mi.Float`` (``dr.gather``, whose
 adjoint is a scatter-add), so the field is differentiable in every value, and in q through
 the interpolation weights (normals are the interpolant's gradient).
