@@ -1,6 +1,6 @@
 """Derivatives of a weighted image sum, sum(image * W), with respect to one scene parameter:
 by central finite differences of high-spp renders, and by Mitsuba's forward and reverse mode.
-Shared by the silhouette and shadow-edge tests. W is a fixed smooth weight (``weights``), so
+Shared by the silhouette, shadow-edge and overlap tests and studies. W is a fixed smooth weight (``weights``), so
 that a derivative concentrated on a few pixels still counts with a known, nonzero weight.
 
 Parameters are moved by a scalar x: a float parameter becomes base + x, a ``center`` its x

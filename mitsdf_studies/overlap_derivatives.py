@@ -14,16 +14,11 @@ import argparse
 import statistics
 import sys
 
-import drjit as dr
 import mitsuba as mi
-import numpy as np
+
+from mitsdf_studies import image_derivatives
 
 RES = 48
-
-
-def weights(res=RES):
-    yy, xx = np.mgrid[0:res, 0:res] / res
-    return ((0.3 + xx) * (1.0 + 0.3 * np.cos(2.0 * yy)))[..., None] * np.array([1.0, 0.8, 0.6])
 
 
 def _diffuse(v):
@@ -83,39 +78,19 @@ def scene(case, spp, warp=True, res=RES, integrator="sdf_path", **settings):
                    "sampler": {"type": "independent", "sample_count": spp}}})
 
 
-def _moved(params, key, base, x):
-    if key.endswith("center"):
-        params[key] = mi.Point3f(base.x + x, base.y, base.z)
-    else:
-        params[key] = base + x
-    params.update()
-
-
 def finite_difference(case, seed, spp, res=RES, integrator="sdf_path"):
     """(f(+h) - f(-h)) / 2h with one seed on both sides."""
     _, key, h = CASES[case]
-    sc = scene(case, spp, warp=False, res=res, integrator=integrator)
-    params = mi.traverse(sc)
-    base = type(params[key])(params[key])
-    f = []
-    for x in (h, -h):
-        _moved(params, key, base, x)
-        f.append(np.sum(np.array(mi.render(sc, seed=seed, spp=spp), np.float64) * weights(res)))
-    return (f[0] - f[1]) / (2 * h)
+    return image_derivatives.finite_difference(
+        scene(case, spp, warp=False, res=res, integrator=integrator), key,
+        image_derivatives.weights(res), h, seed, spp)
 
 
 def forward(case, seed, spp, res=RES, integrator="sdf_path", **settings):
     """Forward-mode derivative of sum(image * W) along the case's parameter."""
-    _, key, _ = CASES[case]
-    sc = scene(case, spp, res=res, integrator=integrator, **settings)
-    params = mi.traverse(sc)
-    base = type(params[key])(params[key])
-    theta = mi.Float(0.0)
-    dr.enable_grad(theta)
-    _moved(params, key, base, theta)
-    image = mi.render(sc, params, seed=seed, spp=spp)
-    dr.forward(theta)
-    return float(np.sum(np.array(dr.grad(image), np.float64) * weights(res)))
+    return image_derivatives.forward(scene(case, spp, res=res, integrator=integrator,
+                                           **settings), CASES[case][1],
+                                     image_derivatives.weights(res), seed)
 
 
 def run(spp=256, fd_spp=1024, seeds=(7, 8), res=RES, cases=tuple(CASES), progress=print,

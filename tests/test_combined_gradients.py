@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-import image_derivatives
+from mitsdf_studies import image_derivatives
 import mitsdf
 import mitsdf.primitives
 

@@ -18,7 +18,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-import image_derivatives
+from mitsdf_studies import image_derivatives
 from mitsdf_studies import overlap_derivatives as study
 
 RES = 48
@@ -34,14 +34,14 @@ def _scene(case, warp, integrator, spp):
 @functools.lru_cache(maxsize=None)
 def _finite_differences(case, integrator):
     _, key, h = study.CASES[case]
-    w = study.weights(RES)
+    w = image_derivatives.weights(RES)
     return tuple(image_derivatives.finite_difference(_scene(case, False, integrator, FD_SPP), key,
                                                      w, h, seed + 50, FD_SPP) for seed in SEEDS)
 
 
 def _derivatives(case, integrator, mode):
     _, key, _ = study.CASES[case]
-    w = study.weights(RES)
+    w = image_derivatives.weights(RES)
     fd = _finite_differences(case, integrator)
     fn = image_derivatives.forward if mode == "forward" else image_derivatives.reverse
     ad = [fn(_scene(case, True, integrator, SPP), key, w, seed) for seed in SEEDS]
@@ -76,7 +76,7 @@ def test01_overlapping_boxes_match_finite_differences(case, integrator, mode):
 def test02_the_rule_fails_without_the_warp():
     """The same comparison on the plain derivative (no silhouettes) fails: the rule can."""
     _, key, _ = study.CASES["interpenetrating"]
-    w = study.weights(RES)
+    w = image_derivatives.weights(RES)
     fd = _finite_differences("interpenetrating", "sdf_phong")
     plain = [image_derivatives.forward(_scene("interpenetrating", False, "sdf_phong", SPP), key,
                                        w, seed) for seed in SEEDS]

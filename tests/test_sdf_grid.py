@@ -12,7 +12,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-import image_derivatives
+from mitsdf_studies import image_derivatives
 import mitsdf
 from mitsdf import grid
 
@@ -197,7 +197,7 @@ def test04_data_derivative_matches_finite_differences():
     """d/d(a global offset of every value) of sum(image * W), sdf_path with warp, forward
     and reverse (the sum of the voxels' gradients), against central differences; without
     warp (interior derivatives only) it is far off: the derivative is at the silhouette."""
-    from image_derivatives import FD_SPP, SEED, WEIGHTS
+    from mitsdf_studies.image_derivatives import FD_SPP, SEED, WEIGHTS
     fd = image_derivatives.finite_difference(_silhouette_scene(False), "s.data", WEIGHTS,
                                              1.5e-2, SEED, FD_SPP)
     fw = image_derivatives.forward(_silhouette_scene(True), "s.data", WEIGHTS, SEED)

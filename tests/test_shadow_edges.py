@@ -22,8 +22,8 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-import image_derivatives
-from image_derivatives import FD_SPP, RES, SEED, SPP, WEIGHTS
+from mitsdf_studies import image_derivatives
+from mitsdf_studies.image_derivatives import FD_SPP, RES, SEED, SPP, WEIGHTS
 
 T = mi.ScalarTransform4f
 FD_H = 1e-2

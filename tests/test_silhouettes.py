@@ -13,10 +13,10 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-import image_derivatives
+from mitsdf_studies import image_derivatives
 import mitsdf
 import mitsdf.primitives
-from image_derivatives import FD_SPP, RES, SEED, SPP, WEIGHTS
+from mitsdf_studies.image_derivatives import FD_SPP, RES, SEED, SPP, WEIGHTS
 
 T = mi.ScalarTransform4f
 FD_H = 3e-2

@@ -12,7 +12,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-import image_derivatives
+from mitsdf_studies import image_derivatives
 from mitsdf_studies import warp_trade as wt
 
 RES = 48
