@@ -8,6 +8,22 @@ Scenes (``CASES``): a sphere and a box that interpenetrate (d/d sphere radius), 
 beside a box with overlapping boxes (d/d torus centre x), a sphere inside a torus ring, a
 sphere with a box far away. ``tests/test_overlap_derivatives.py`` checks them at a smaller
 size.
+
+Measured (2026-12-24, 2 shared cores; 48x48, forward mode at 64 spp over four seeds, finite
+differences at 512 spp over four, as ``tests/test_overlap_derivatives.py -s`` prints them):
+
+| case | integrator | warp | FD | before the fix (64 spp, two seeds) |
+| --- | --- | --- | --- | --- |
+| interpenetrating | sdf_path | -799 | -733 | -816 / -7469 (FD about -712, two BSDFs) |
+| interpenetrating | sdf_phong | -786 | -774 | |
+| torus_beside_box | sdf_path | 122 | 129 | -41 / +3803 (FD 125) |
+| torus_beside_box | sdf_phong | 144.6 | 149.3 | |
+| sphere_in_ring | sdf_path | -975 | -973 | -979 / -974 (FD -975) |
+
+The sdf_path rows' remaining error: the crease where the sphere enters the box (an edge of
+shading under one bounce; the warp does not differentiate creases) and the first bounce's
+fields starting ``mitsdf.warp.NEAR`` from the shading point (torus: 106, 108, 122, 144 at
+NEAR 0.01, 0.03, 0.1, 0.3).
 """
 
 import argparse
