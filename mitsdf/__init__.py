@@ -54,6 +54,8 @@ from mitsdf.tracer import TracerSettings  # noqa: E402
 from mitsdf.animation import render_frames  # noqa: E402  (Ray and imageio only when asked)
 from mitsdf.user_sdf import SDFDefinitionError, estimate_lipschitz, register_sdf  # noqa: E402
 from mitsdf.mesh.bake import bake  # noqa: E402
+from mitsdf.grids_io import (eikonal_loss, grid_from_mesh, grid_from_shape,  # noqa: E402
+                              laplacian_loss, redistance, resample)  # (Open3D, scikit-fmm when used)
 
 __version__ = "0.1.0"
 
@@ -65,7 +67,9 @@ if sys.getrecursionlimit() < 20000:
     sys.setrecursionlimit(20000)
 __all__ = ["register", "ray_intersect", "ray_intersect_preliminary", "ray_test", "soft_shadow",
            "sdf_shapes", "TracerSettings", "render_frames", "UnusableLLVM", "UnsupportedVariant", "SUPPORTED",
-           "register_sdf", "estimate_lipschitz", "SDFDefinitionError", "bake"]
+           "register_sdf", "estimate_lipschitz", "SDFDefinitionError", "bake",
+           "grid_from_shape", "grid_from_mesh", "redistance", "resample", "eikonal_loss",
+           "laplacian_loss"]
 
 _registered_for = None
 

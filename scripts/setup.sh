@@ -2,7 +2,7 @@
 # Set up mitsdf on a fresh Debian 12 machine (root) or re-check an existing set-up quickly.
 # - a libLLVM that Dr.Jit can use (>= 16; Debian 12's default 14/15 cannot: see mitsdf/llvm.py)
 # - a virtual environment .venv with mitsdf installed (editable) and every extra (test, video,
-#   cluster, mesh), so that both README commands give the whole package
+#   cluster, mesh, grids), so that both README commands give the whole package
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -20,6 +20,14 @@ if ! have_llvm; then
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libllvm19 >/dev/null
 fi
 
+# Open3D (the grids extra: mitsdf.grid_from_mesh) loads the system's libusb-1.0 on import.
+if ! compgen -G "/usr/lib/*/libusb-1.0.so.0" >/dev/null && ! compgen -G "/lib/*/libusb-1.0.so.0" >/dev/null; then
+    echo "setup: installing libusb-1.0-0 (Open3D needs it)"
+    if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null
+fi
+
 PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
     echo "setup: creating .venv"
@@ -30,7 +38,7 @@ stamp=.venv/.mitsdf-setup
 want=$(sha256sum pyproject.toml | cut -d' ' -f1)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     echo "setup: installing mitsdf and its dependencies into .venv"
-    if ! .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test,video,cluster,mesh]' \
+    if ! .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test,video,cluster,mesh,grids]' \
             > .venv/pip.log 2>&1; then
         cat .venv/pip.log
         exit 1

@@ -12,6 +12,7 @@ import pytest
 import drjit as dr
 import mitsuba as mi
 
+import mitsdf
 import mitsdf.mesh
 from mitsdf import cli
 
@@ -430,3 +431,33 @@ def test10_uv_in_the_ply_read_by_mitsuba(tmp_path, capsys):
         clear = np.ones(len(v), bool) if name == "ball" else np.abs(d1 - d2) > 1e-4
         assert du[clear].max() < 1e-5, (name, du[clear].max())
         assert clear.sum() > 0.9 * len(v)
+
+
+def test11_against_a_real_fogleman_sdf_run(tmp_path):
+    """The peer itself (fogleman/sdf, ``sdfcad`` in the test extra) on its README example at
+    step 0.05, and mitsdf on the same shape (``mitsdf_studies/scenes/mesh_fogleman.xml``),
+    both measured against the float64 field (``mitsdf_studies.mesh_bench``): both watertight,
+    mitsdf's vertices within 1e-3 step of the surface and nearer than the peer's, its creases
+    sharper (surface-to-mesh distance). Measured here at step 0.05: vertices 1.0e-4 vs 0.17
+    step off the surface, surface to mesh 0.15 vs 0.66 step at most (18 s with the peer's
+    process; at step 0.01 in docs/bench/meshes.md)."""
+    import subprocess
+    import sys
+
+    from mitsdf_studies import mesh_bench as bench
+
+    h = 0.05
+    peer_py, theirs, ours = tmp_path / "peer.py", tmp_path / "sdf.stl", tmp_path / "mitsdf.stl"
+    peer_py.write_text(bench.PEER)
+    subprocess.run([sys.executable, str(peer_py), str(theirs), str(h)], check=True,
+                   capture_output=True)
+    scene = mi.load_file(bench.SCENE)
+    v, f = mitsdf.mesh.mesh(scene, step=h)
+    mitsdf.mesh.write(str(ours), v, f)
+    surface = bench.surface_points(20000, np.random.default_rng(7), bench.field64, 0.8)
+    m, p = bench.measure(str(ours), h, surface, bench.field64), \
+        bench.measure(str(theirs), h, surface, bench.field64)
+    print("mitsdf", m, "\nsdf", p)
+    assert m["watertight"] and p["watertight"] and m["degenerate"] == 0
+    assert m["vertex_max"] <= 1e-3 < p["vertex_max"]
+    assert m["s2m_max"] < 0.5 * p["s2m_max"], (m["s2m_max"], p["s2m_max"])
