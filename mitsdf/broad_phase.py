@@ -87,21 +87,13 @@ class Hierarchy:
         self.build(boxes)
 
     def build(self, boxes):
-        lo = np.array([b[0] for b in boxes], np.float64).reshape(-1, 3)
-        hi = np.array([b[1] for b in boxes], np.float64).reshape(-1, 3)
-        # Pad relative to each box's magnitude and to the whole scene's extent, then round
-        # outwards to float32: the node test must never be stricter than the shape's own clip.
-        extent = np.max(hi.max(axis=0) - lo.min(axis=0)) if len(lo) else 0.0
-        pad = PAD * (np.maximum(np.abs(lo), np.abs(hi)) + (hi - lo) + extent)
-        lo32 = np.nextafter((lo - pad).astype(np.float32), np.float32(-np.inf))
-        hi32 = np.nextafter((hi + pad).astype(np.float32), np.float32(np.inf))
-        tree = _split(lo32.astype(np.float64), hi32.astype(np.float64), np.arange(len(lo)))
+        lo32, hi32 = node_boxes(boxes)
+        tree = _split(lo32.astype(np.float64), hi32.astype(np.float64), np.arange(len(lo32)))
         layouts = {k: [] for k in ("lo", "hi", "shape", "skip")}
-        self.size = 2 * len(lo) - 1
+        self.size = 2 * len(lo32) - 1
         for octant in range(8):
             signs = [-1 if (octant >> a) & 1 else 1 for a in range(3)]
-            out = {k: [] for k in layouts}
-            _layout(tree, lo32, hi32, signs, out)
+            out = threaded(tree, lo32, hi32, signs)
             base = octant * self.size
             layouts["lo"] += out["lo"]
             layouts["hi"] += out["hi"]
@@ -117,48 +109,81 @@ class Hierarchy:
         """Call ``visit(k, state, lanes)`` for each shape k (global index, per lane) whose box
         the ray meets within [0, t_max(state)], near subtrees first; ``visit`` returns the new
         state, and ``t_max`` may shrink as it does (a negative t_max ends the walk)."""
-        lo = mi.Point3f(*(mi.Float(self.lo[:, a]) for a in range(3)))
-        hi = mi.Point3f(*(mi.Float(self.hi[:, a]) for a in range(3)))
-        shape, skip = mi.UInt32(self.shape), mi.UInt32(self.skip)
         octant = (mi.UInt32(dr.select(ray.d.x < 0, 1, 0)) | dr.select(ray.d.y < 0, 2, 0)
                   | dr.select(ray.d.z < 0, 4, 0))
         node = octant * self.size
-        end = node + self.size
 
-        def next_leaf(node, state, lanes):
-            """The first node from ``node`` on that is a leaf the ray meets (``end``: none)."""
-            def cond(node, going):
-                return going
+        def met(node, b_lo, b_hi, state):
+            t0, t1 = bounds.clip_box(ray.o, ray.d, b_lo, b_hi)
+            return (t0 <= t1) & (t1 >= 0.0) & (t0 <= t_max(state))
 
-            def body(node, going):
-                b_lo = dr.gather(mi.Point3f, lo, node, going)
-                b_hi = dr.gather(mi.Point3f, hi, node, going)
-                t0, t1 = bounds.clip_box(ray.o, ray.d, b_lo, b_hi)
-                met = (t0 <= t1) & (t1 >= 0.0) & (t0 <= t_max(state))
-                leaf = dr.gather(mi.UInt32, shape, node, going) != NO_SHAPE
-                found = met & leaf
-                node = dr.select(going & ~found,
-                                 dr.select(met, node + 1, dr.gather(mi.UInt32, skip, node, going)),
-                                 node)
-                return node, going & ~found & (node < end)
+        return threaded_walk(self, node, node + self.size, met, visit, state, active,
+                             lambda state: t_max(state) >= 0.0, "mitsdf.broad_phase")
 
-            node, _ = dr.while_loop((node, lanes & (node < end)), cond, body,
-                                    label="mitsdf.broad_phase.next_leaf")
-            return node
 
-        def cond(node, active, *state):
-            return active
+def node_boxes(boxes):
+    """The node boxes of ``boxes`` ((lo, hi) float64 per item): padded relative to each box's
+    magnitude and to the whole set's extent, then rounded outwards to float32, so that the
+    float32 node test is never stricter than the item's own (float64) box."""
+    lo = np.array([b[0] for b in boxes], np.float64).reshape(-1, 3)
+    hi = np.array([b[1] for b in boxes], np.float64).reshape(-1, 3)
+    extent = np.max(hi.max(axis=0) - lo.min(axis=0)) if len(lo) else 0.0
+    pad = PAD * (np.maximum(np.abs(lo), np.abs(hi)) + (hi - lo) + extent)
+    lo32 = np.nextafter((lo - pad).astype(np.float32), np.float32(-np.inf))
+    hi32 = np.nextafter((hi + pad).astype(np.float32), np.float32(np.inf))
+    return lo32, hi32
 
-        def body(node, active, *state):
-            node = next_leaf(node, state, active & (t_max(state) >= 0.0))
-            at_leaf = active & (node < end)
-            k = dr.gather(mi.UInt32, shape, node, at_leaf)
-            state = visit(k, state, at_leaf)
-            return (node + 1, at_leaf, *state)
 
-        out = dr.while_loop((node, mi.Bool(active), *state), cond, body,
-                            label="mitsdf.broad_phase")
-        return out[2:]
+def threaded(tree, lo, hi, signs=(1, 1, 1)):
+    """The layout of ``tree`` (``_split``'s form) in depth-first order, the child on the side
+    of ``signs`` first (all +1: the left child first, so leaves keep their order in the
+    tree): lists lo, hi, shape (the leaf's item, ``NO_SHAPE`` at inner nodes) and skip."""
+    out = {k: [] for k in ("lo", "hi", "shape", "skip")}
+    _layout(tree, lo, hi, signs, out)
+    return out
+
+
+def threaded_walk(tree, node, end, met, visit, state, active, going, label):
+    """The walk of a threaded layout (``tree``: arrays lo, hi, shape, skip) from ``node`` to
+    ``end`` (per lane): ``visit(k, state, lanes)`` for each leaf whose box ``met(node, lo, hi,
+    state)`` accepts, in layout order, a missed box skipping its subtree; ``going(state)``
+    False ends a lane's walk. Returns the final state."""
+    lo = mi.Point3f(*(mi.Float(tree.lo[:, a]) for a in range(3)))
+    hi = mi.Point3f(*(mi.Float(tree.hi[:, a]) for a in range(3)))
+    shape, skip = mi.UInt32(tree.shape), mi.UInt32(tree.skip)
+
+    def next_leaf(node, state, lanes):
+        """The first node from ``node`` on that is a leaf the walk meets (``end``: none)."""
+        def cond(node, going):
+            return going
+
+        def body(node, going):
+            b_lo = dr.gather(mi.Point3f, lo, node, going)
+            b_hi = dr.gather(mi.Point3f, hi, node, going)
+            m = met(node, b_lo, b_hi, state)
+            leaf = dr.gather(mi.UInt32, shape, node, going) != NO_SHAPE
+            found = m & leaf
+            node = dr.select(going & ~found,
+                             dr.select(m, node + 1, dr.gather(mi.UInt32, skip, node, going)),
+                             node)
+            return node, going & ~found & (node < end)
+
+        node, _ = dr.while_loop((node, lanes & (node < end)), cond, body,
+                                label=f"{label}.next_leaf")
+        return node
+
+    def cond(node, active, *state):
+        return active
+
+    def body(node, active, *state):
+        node = next_leaf(node, state, active & going(state))
+        at_leaf = active & (node < end)
+        k = dr.gather(mi.UInt32, shape, node, at_leaf)
+        state = visit(k, state, at_leaf)
+        return (node + 1, at_leaf, *state)
+
+    out = dr.while_loop((node, mi.Bool(active), *state), cond, body, label=label)
+    return out[2:]
 
 
 class BroadPhase:
