@@ -461,3 +461,20 @@ def test11_against_a_real_fogleman_sdf_run(tmp_path):
     assert m["watertight"] and p["watertight"] and m["degenerate"] == 0
     assert m["vertex_max"] <= 1e-3 < p["vertex_max"]
     assert m["s2m_max"] < 0.5 * p["s2m_max"], (m["s2m_max"], p["s2m_max"])
+
+
+def test12_menger_vertices_on_the_surface():
+    """The Menger sponge (sdf_menger, 3 levels) at steps 0.05 and 0.02: every vertex within
+    1e-3 step of the float64 field (``mitsdf_studies.mesh_bench.menger64``, the sponge's
+    1-Lipschitz bound, zero exactly on its surface), closed. Its inner corners are kinks
+    where a plain Newton iteration cycled: 387 vertices above 1e-3 step at 0.05, up to 0.58
+    step at 0.02, before its steps were safeguarded (kept only where they lower |F|) with a
+    bisection to the cell's corner of the other sign behind them; measured after: 1.0e-4."""
+    from mitsdf_studies import mesh_bench as bench
+    s = mi.load_string(bench.MENGER_XML)
+    for h in (0.05, 0.02):
+        v, f = mitsdf.mesh.mesh(s, step=h)
+        err = np.abs(bench.menger64(v)) / h
+        print(f"Menger at step {h}: {len(v)} vertices, |F| max {err.max():.2e} step")
+        assert err.max() <= 1e-3, (h, err.max(), int((err > 1e-3).sum()))
+        check_closed(v, f)

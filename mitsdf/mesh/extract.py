@@ -36,7 +36,10 @@
    cubes cuts a crease by up to 0.75 step; dual contouring keeps it (docs/bench/meshes.md).
 4. Vertices moved onto the zero set by Newton steps along the gradient (central differences,
    half-width ``FD`` steps, evaluated in the same batch as the field), each move at most one
-   step, until |F| <= ``NEWTON_TOL`` * step. A vertex on a crease has F = 0 already.
+   step and kept only where it lowers |F| (else halved), until |F| <= ``NEWTON_TOL`` * step.
+   A vertex on a crease has F = 0 already. At a kink (a fractal's inner corners) Newton may
+   not settle: such a vertex of a dual-contouring cell is bisected towards the cell's nearest
+   corner of the other sign, which brackets a zero.
 
 The grid is dense (float32): about 4 bytes per sample of the bounding box; above
 ``MAX_SAMPLES`` samples a step is refused.
@@ -56,6 +59,8 @@ BATCH = 1 << 21              # points per Dr.Jit evaluation
 DEFAULT_RESOLUTION = 128     # cells along the longest side when neither step nor resolution
 NEWTON_TOL = 1e-4            # |F| <= NEWTON_TOL * step after projection (the goal: 1e-3)
 NEWTON_STEPS = 10
+BACKTRACK = 4                # halvings of a Newton step that does not lower |F|
+BISECTIONS = 30              # halvings of a cell corner's segment (2^-30 of a step)
 FD = 0.05                    # central differences' half-width, in steps
 GRID_OFFSET = 1.0 / math.pi  # of a step: the grid's samples avoid round coordinates
 MARGIN = 2                   # steps of grid outside the bounding box
@@ -285,8 +290,8 @@ def mesh(shape_or_scene, step=None, resolution=None, shape_id=None, box=None, pr
         verts, faces = _triangles(vol, origin, h)
         verts, n = _project(f, verts, h)
     else:
-        verts, quads, mass = dual
-        verts, n = _project(f, verts, h)
+        verts, quads, mass, corners = dual
+        verts, n = _project(f, verts, h, corners)
         # Two vertices may land on one point (two cells' vertices on the same point of a
         # crease): distinct in the mesh, one once a file's corners are welded by position.
         # Those after the first start again from their crossings' mass point instead.
@@ -294,7 +299,7 @@ def mesh(shape_or_scene, step=None, resolution=None, shape_id=None, box=None, pr
             again = _coincident(verts)
             if len(again) == 0:
                 break
-            verts[again], n[again] = _project(f, mass[again], h)
+            verts[again], n[again] = _project(f, mass[again], h, (corners[0][again], corners[1][again]))
         if len(_coincident(verts)):
             verts, faces = _triangles(vol, origin, h)
             verts, n = _project(f, verts, h)
@@ -352,27 +357,59 @@ def _triangles(vol, origin, h):
     return verts.astype(np.float64) + origin, faces
 
 
-def _project(f, verts, h):
-    """Newton steps along the gradient onto F = 0 (each move at most h); the unit normals."""
+def _project(f, verts, h, corners=None):
+    """Vertices moved onto F = 0; (vertices, unit normals). Newton steps along the gradient
+    (each move at most h), each accepted only where it lowers |F| (else halved, up to
+    ``BACKTRACK`` times): at a kink of the field (the Menger sponge's inner corners, a
+    medial plane) a full step overshoots and the plain iteration cycles (it left vertices
+    0.58 step off). ``corners``: where given, the (N, 3) points of opposite sign (a corner of
+    each vertex's cell) for the vertices Newton leaves above ``NEWTON_TOL`` step: those are
+    bisected along the segment to that point, which brackets a zero."""
     if len(verts) == 0:
         return verts, np.zeros((0, 3))
     v = verts.copy()
     eps = FD * h
+    F, g = f.value_and_gradient(v, eps)
     for _ in range(NEWTON_STEPS):
-        F, g = f.value_and_gradient(v, eps)
-        todo = np.abs(F) > NEWTON_TOL * h
-        if not todo.any():
+        todo = np.flatnonzero(np.abs(F) > NEWTON_TOL * h)
+        if len(todo) == 0:
             break
-        g2 = np.maximum((g * g).sum(1), 1e-12)
-        move = (F / g2)[:, None] * g
-        length = np.linalg.norm(move, axis=1)
-        move *= np.minimum(1.0, h / np.maximum(length, 1e-300))[:, None]
-        v[todo] -= move[todo]
+        g2 = np.maximum((g[todo] ** 2).sum(1), 1e-12)
+        move = (F[todo] / g2)[:, None] * g[todo]
+        move *= np.minimum(1.0, h / np.maximum(np.linalg.norm(move, axis=1), 1e-300))[:, None]
+        for _ in range(BACKTRACK):
+            c = v[todo] - move
+            Fc, gc = f.value_and_gradient(c, eps)
+            ok = np.abs(Fc) < np.abs(F[todo])
+            v[todo[ok]], F[todo[ok]], g[todo[ok]] = c[ok], Fc[ok], gc[ok]
+            todo, move = todo[~ok], 0.5 * move[~ok]
+            if len(todo) == 0:
+                break
+    left = np.flatnonzero(np.abs(F) > NEWTON_TOL * h)
+    if corners is not None and len(left):
+        other = np.where((F[left] < 0)[:, None], corners[1][left], corners[0][left])
+        v[left] = _bisect(f, v[left], F[left], other, h)
     # What Dr.Jit evaluates is the float32 point: keep that one.
     v = v.astype(np.float32).astype(np.float64)
     _, g = f.value_and_gradient(v, eps)
     n = g / np.maximum(np.linalg.norm(g, axis=1), 1e-30)[:, None]
     return v, n
+
+
+def _bisect(f, a, fa, b, h):
+    """Points of |F| <= NEWTON_TOL * h on the segments from a (F = fa) to b (F of the other
+    sign), by bisection: each halving keeps the half whose ends differ in sign."""
+    a, b = a.copy(), b.copy()
+    for _ in range(BISECTIONS):
+        m = 0.5 * (a + b)
+        fm = f.evaluate(m).astype(np.float64)
+        same = np.sign(fm) == np.sign(fa)
+        a[same], fa[same] = m[same], fm[same]
+        b[~same] = m[~same]
+        if np.all(np.abs(fm) <= NEWTON_TOL * h):
+            return m
+    return np.where((np.abs(fa) <= NEWTON_TOL * h)[:, None], a, 0.5 * (a + b))
+
 
 # ---- dual contouring: one vertex per surface patch of a cell, on the crease ----------------
 
@@ -555,9 +592,31 @@ def _dual_contour(f, vol, origin, h):
     inv = np.where(keep, 1.0 / np.where(keep, w, 1.0), 0.0)
     r = atb - np.einsum("nij,nj->ni", ata, m)
     v = m + np.einsum("nij,nj->ni", u, inv * np.einsum("nji,nj->ni", u, r))
-    lo = origin + np.stack(np.unravel_index(vcell, cells), 1) * h
+    corner = np.stack(np.unravel_index(vcell, cells), 1)
+    lo = origin + corner * h
     v = np.clip(v, lo, lo + h)
-    return v, quads, m
+    return v, quads, m, _nearest_corners(inside, corner, origin, h, v)
+
+
+def _nearest_corners(inside, corner, origin, h, v):
+    """For each vertex (its cell's lowest corner ``corner``), the nearest of its cell's corners
+    inside and the nearest outside: (inside (N, 3), outside (N, 3)) points. Every crossed cell
+    has both."""
+    best_in = np.full((len(v), 3), np.nan)
+    best_out = np.full((len(v), 3), np.nan)
+    d_in = np.full(len(v), np.inf)
+    d_out = np.full(len(v), np.inf)
+    for c in range(8):
+        off = np.array([c & 1, (c >> 1) & 1, c >> 2])
+        idx = corner + off
+        p = origin + idx * h
+        d = np.linalg.norm(p - v, axis=1)
+        ins = inside[tuple(idx.T)]
+        take_in = ins & (d < d_in)
+        take_out = ~ins & (d < d_out)
+        best_in[take_in], d_in[take_in] = p[take_in], d[take_in]
+        best_out[take_out], d_out[take_out] = p[take_out], d[take_out]
+    return best_in, best_out
 
 
 def _coincident(v):
