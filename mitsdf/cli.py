@@ -4,7 +4,7 @@
     mitsdf render SCENE.xml -o OUT.png|.exr|.mp4|.gif|shot_%04d.png [--spp N] [--time T]
                   [--frames A:B:STEP] [-D name=EXPR ...] [--fps 24] [--resume]
                   [--workers N | --cluster ADDRESS] [--variant llvm_ad_rgb]
-                  [--quality draft|preview|final] [--bake STEP]
+                  [--quality draft|preview|final] [--bake STEP [--bake-box=x0,y0,z0,x1,y1,z1]]
 
 A thin layer over :func:`mitsdf.render_frames` (mitsdf/animation.py): arguments are checked
 here, frames, expressions, outputs and workers there. Rendering goes in passes of at most
@@ -77,6 +77,9 @@ def build_parser():
     r.add_argument("--bake", type=float, metavar="STEP",
                    help="replace the SDF shapes by meshes of this grid step first, for "
                    "Mitsuba's own integrators (path, direct, aov, volpath, ...)")
+    r.add_argument("--bake-box", type=parse_box, metavar="x0,y0,z0,x1,y1,z1",
+                   help="with --bake: the region an unbounded SDF shape (a plane) is baked in; "
+                        "--bake-box=-1,... when it starts with a minus")
     r.add_argument("--variant", default="llvm_ad_rgb")
     r.add_argument("--pass-samples", type=int, default=DEFAULT_PASS_SAMPLES,
                    help="most samples (pixels x spp) in one pass")
@@ -222,6 +225,12 @@ def check_render_args(args):
             raise CLIError(f"--bake must be a step > 0 (got {args.bake:g})")
         if args.workers is not None or args.cluster is not None:
             raise CLIError("--bake renders in this process: not with --workers or --cluster")
+    if args.bake_box is not None:
+        if args.bake is None:
+            raise CLIError("--bake-box needs --bake STEP")
+        lo, hi = args.bake_box
+        if not all(a < b for a, b in zip(lo, hi)):
+            raise CLIError(f"--bake-box must have x0 < x1, y0 < y1, z0 < z1 (got {lo}, {hi})")
     check_output(args.output)
 
 
@@ -269,7 +278,8 @@ def render_command(args, argv=()):
             workers=args.workers, cluster=args.cluster, resume=args.resume, fps=args.fps,
             pass_samples=args.pass_samples, batch_spp=args.batch_spp, quiet=args.quiet,
             prepare=functools.partial(prepare_scene, quality=args.quality),
-            connect_timeout=args.connect_timeout, loader=_baking_loader(args.bake))
+            connect_timeout=args.connect_timeout,
+            loader=_baking_loader(args.bake, args.bake_box))
     except ClusterLost as e:                # one line: what was lost, what is on disk, the fix
         for out in e.outputs:
             print(out)
@@ -287,12 +297,13 @@ def render_command(args, argv=()):
     return 0
 
 
-def _baking_loader(step):
-    """The scene loader of ``--bake STEP`` (None without it: the default loader)."""
+def _baking_loader(step, box=None):
+    """The scene loader of ``--bake STEP [--bake-box ...]`` (None without it: the default
+    loader)."""
     if step is None:
         return None
     from mitsdf.scene_file import load_scene
-    return functools.partial(load_scene, bake=step)
+    return functools.partial(load_scene, bake=step, bake_box=box)
 
 
 def doctor_command(args):

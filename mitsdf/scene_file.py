@@ -12,9 +12,10 @@ class SceneFileError(Exception):
     pass
 
 
-def load_scene(path, defines, bake=None):
+def load_scene(path, defines, bake=None, bake_box=None):
     """The loaded scene, refused where its integrator cannot see its SDF shapes; with
-    ``bake`` (a grid step), its SDF shapes replaced by meshes first (``mitsdf.bake``)."""
+    ``bake`` (a grid step), its SDF shapes replaced by meshes first (``mitsdf.bake``; an
+    unbounded one baked inside ``bake_box`` = (lo, hi))."""
     if not os.path.isfile(path):
         raise SceneFileError(f"{path}: no such file")
     try:
@@ -30,9 +31,10 @@ def load_scene(path, defines, bake=None):
     if bake is not None:
         from mitsdf.mesh.bake import bake as bake_scene
         try:
-            scene = bake_scene(scene, bake)
+            scene = bake_scene(scene, bake, box=bake_box)
         except ValueError as e:
-            raise SceneFileError(f"{path}: {e}") from None
+            hint = " (from the command line: --bake-box)" if "box=(lo, hi)" in str(e) else ""
+            raise SceneFileError(f"{path}: {e}{hint}") from None
     from mitsdf import integrator_check   # after the variant is set (it reads its types)
     refusal = integrator_check.refusal(scene)
     if refusal is not None:   # Mitsuba's own integrators would render the SDF shapes as absent

@@ -207,3 +207,30 @@ def test06_cli_bake_renders_under_path(tmp_path, capsys):
         code = cli.main(cmd[3:] + extra)
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and words in err[0], (extra, err)
+
+
+def test07_cli_bakes_a_plane_inside_bake_box(tmp_path, capsys):
+    """``--bake-box``: a scene with an sdf_plane floor under ``path`` is refused by --bake
+    alone (naming the plane and --bake-box, exit 2), rendered with --bake-box (the floor's
+    slab is in the picture: the bottom rows are the floor's green, not the grey sky), and
+    --bake-box without --bake or with an empty box is refused."""
+    floor = ('<shape type="sdf_plane" id="ground"><vector name="normal" value="0, 1, 0"/>'
+             '<float name="offset" value="-0.8"/><bsdf type="diffuse"><rgb name="reflectance" '
+             'value="0.1, 0.7, 0.1"/></bsdf></shape>\n</scene>')
+    scene = tmp_path / "s.xml"
+    scene.write_text(SCENE_XML.replace("</scene>", floor))
+    out = tmp_path / "out.png"
+    args = ["render", str(scene), "-o", str(out), "--quiet", "--bake", "0.1"]
+    from mitsdf import cli
+    for extra, words in (([], "ground"), ([], "--bake-box"),
+                         (["--bake-box=-3,-2,-3,3,-2,3"], "x0 < x1, y0 < y1"),):
+        code = cli.main(args + extra)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and words in err[0], (extra, err)
+    code = cli.main(args[:5] + ["--bake-box=-3,-2,-3,3,0,3"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and "--bake-box needs --bake" in err[0], err
+    assert cli.main(args + ["--bake-box=-3,-2,-3,3,0,3"]) == 0
+    img = np.array(mi.Bitmap(str(out)), dtype=np.float64)
+    bottom = img[-3:].mean((0, 1))
+    assert bottom[1] > 2 * bottom[0], bottom                   # the green floor in front
