@@ -130,8 +130,8 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
     with (frames done, workers busy, {worker pid: frame index in flight}) after each pass.
     retries: restarts of a dead worker and re-runs of its pass. connect_timeout: seconds to
     wait for a ``cluster`` address to answer. loader: ``(path, defines) -> scene`` in this
-    process (default :func:`mitsdf.scene_file.load_scene`; ``mitsdf render --bake`` passes
-    one that bakes); not with workers or a cluster, whose processes load with the default.
+    process and in each worker (picklable; default :func:`mitsdf.scene_file.load_scene`;
+    ``mitsdf render --bake`` passes one that bakes, so each worker bakes its frames).
     """
     from mitsdf.cluster import DEFAULT_CONNECT_TIMEOUT, ClusterError, ClusterLost, connect
     from mitsdf.frame_scene import define_uses, integer_names
@@ -144,9 +144,6 @@ def render_frames(scene, output, times=None, defines=(), *, spp=None, variant="l
         raise ClusterError(f"--workers must be >= 1 (got {workers})")
     if workers is not None and cluster is not None:
         raise ClusterError("give --workers or --cluster, not both")
-    if loader is not None and (workers is not None or cluster is not None):
-        raise ClusterError("a loader (--bake) renders in this process only: not with "
-                           "--workers or --cluster")
     if not fps > 0:
         raise fr.FramesError(f"--fps must be > 0 (got {fps})")
     if spp is not None and spp < 1:
@@ -243,7 +240,8 @@ def _render(scene, output, kind, plan, varying, uses, spp, variant, ray, workers
                           clock.perf_counter() - began)
         else:
             local = None                        # the workers hold their own
-            farm = RayFarm(ray, count, variant, scene, varying, uses, prepare, retries=retries)
+            farm = RayFarm(ray, count, variant, scene, varying, uses, prepare, retries=retries,
+                           loader=loader)
             try:
                 farm.run(tasks, sink.done)
                 result.workers = list(farm.pids)

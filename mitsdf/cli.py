@@ -223,8 +223,6 @@ def check_render_args(args):
         import math
         if not (math.isfinite(args.bake) and args.bake > 0):
             raise CLIError(f"--bake must be a step > 0 (got {args.bake:g})")
-        if args.workers is not None or args.cluster is not None:
-            raise CLIError("--bake renders in this process: not with --workers or --cluster")
     if args.bake_box is not None:
         if args.bake is None:
             raise CLIError("--bake-box needs --bake STEP")

@@ -146,10 +146,10 @@ class Driver:
             raise RuntimeError(reply[1])
         return reply
 
-    def start(self, count, variant, path, varying, uses, prepare, cpus, retries):
+    def start(self, count, variant, path, varying, uses, prepare, cpus, retries, loader=None):
         from ray import cloudpickle     # a local function (a test's prepare) by value
         spec = cloudpickle.dumps((count, variant, path, sorted(varying), uses, prepare, cpus,
-                                  retries))
+                                  retries, loader))
         self.pids = list(self._recv(("start", spec))[1])
 
     def run(self, tasks, on_done):
@@ -286,12 +286,13 @@ def _init(workers, address):
 class FrameWorker:
     """The actor: a :class:`mitsdf.frame_scene.FrameScene` in a worker process.
 
-    variant: the Mitsuba variant; path, varying, uses, prepare: as FrameScene's; threads: the
+    variant: the Mitsuba variant; path, varying, uses, prepare, loader: as FrameScene's (a
+    loader that bakes, ``--bake``, bakes in each worker); threads: the
     Dr.Jit threads of a render (the actor's CPUs, so that N workers on N cores do not fight
     over them; loading keeps Dr.Jit's pool, where mitsdf's nested shape constructors wait).
     """
 
-    def __init__(self, variant, path, varying, uses, prepare, threads):
+    def __init__(self, variant, path, varying, uses, prepare, threads, loader=None):
         import drjit as dr
         import mitsuba as mi
         mi.set_variant(variant)
@@ -299,7 +300,7 @@ class FrameWorker:
         mitsdf.register(variant)
         from mitsdf.frame_scene import FrameScene
         self.dr, self.threads, self.pool = dr, threads, dr.thread_count()
-        self.scene = FrameScene(path, varying, uses, prepare)
+        self.scene = FrameScene(path, varying, uses, prepare, loader)
 
     def pid(self):
         return os.getpid()
@@ -329,9 +330,9 @@ class RayFarm:
     """
 
     def __init__(self, driver, count, variant, path, varying, uses, prepare, cpus=1,
-                 retries=3):
+                 retries=3, loader=None):
         self.driver = driver
-        driver.start(count, variant, path, varying, uses, prepare, cpus, retries)
+        driver.start(count, variant, path, varying, uses, prepare, cpus, retries, loader)
 
     @property
     def pids(self):
@@ -353,11 +354,13 @@ class _Actors:
     """The actors, in the driver process (:func:`_child`). ray: the initialised module; the
     others: :class:`RayFarm`'s."""
 
-    def __init__(self, ray, count, variant, path, varying, uses, prepare, cpus=1, retries=3):
+    def __init__(self, ray, count, variant, path, varying, uses, prepare, cpus=1, retries=3,
+                 loader=None):
         self.ray = ray
         remote = ray.remote(num_cpus=cpus, max_restarts=retries,
                             max_task_retries=retries)(FrameWorker)
-        self.actors = [remote.remote(variant, path, sorted(varying), uses, prepare, cpus)
+        self.actors = [remote.remote(variant, path, sorted(varying), uses, prepare, cpus,
+                                     loader)
                        for _ in range(count)]
         self.pids = ray.get([a.pid.remote() for a in self.actors])
 

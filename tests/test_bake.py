@@ -185,8 +185,8 @@ SCENE_XML = """<scene version="3.0.0">
 
 def test06_cli_bake_renders_under_path(tmp_path, capsys):
     """``mitsdf render --bake`` (the real entry point): the sphere is there, red in the middle
-    of the picture; without --bake the scene is refused (exit 2), --bake 0 and --bake with
-    --workers too."""
+    of the picture; without --bake the scene is refused (exit 2), --bake 0 too (--bake with
+    --workers: tests/test_cluster.py)."""
     scene = tmp_path / "s.xml"
     scene.write_text(SCENE_XML)
     out = tmp_path / "out.png"
@@ -202,8 +202,7 @@ def test06_cli_bake_renders_under_path(tmp_path, capsys):
     assert abs(edge[0] - edge[1]) < 2                           # the grey sky around it
 
     from mitsdf import cli
-    for extra, words in (([], "cannot see SDF shapes"), (["--bake", "0"], "--bake must be"),
-                         (["--bake", "0.1", "--workers", "2"], "not with --workers")):
+    for extra, words in (([], "cannot see SDF shapes"), (["--bake", "0"], "--bake must be")):
         code = cli.main(cmd[3:] + extra)
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and words in err[0], (extra, err)

@@ -199,3 +199,24 @@ def test07_a_lost_node_is_reported_with_what_is_on_disk_and_the_resume_command(s
     assert f"resume: {written} of 8 frames complete on disk, rendering {missing}" in done.stderr
     assert sorted(os.listdir(tmp_path)) == ["ball.xml"] + [f"l_{i:02d}.png" for i in range(8)]
     assert not raylet[0].is_running()     # the node went with its agents
+
+
+def test08_bake_on_the_workers(cluster, scene, tmp_path):
+    """``--bake`` with workers: each worker bakes its frames (the loader travels with the
+    task), bit for bit the serial baked frames; a frame whose radius changes is baked again
+    (the mesh has no radius to edit), and the baked frames are not the SDF ones."""
+    import functools
+    from mitsdf.scene_file import load_scene
+    bake = functools.partial(load_scene, bake=0.1)
+    times, defines = [0.0, 1.0], {"radius": "0.6 + 0.2*t"}
+    serial, dist = str(tmp_path / "s_%02d.exr"), str(tmp_path / "d_%02d.exr")
+    r = mitsdf.render_frames(scene, serial, times, defines, spp=4, quiet=True, loader=bake)
+    assert r.ok, r.failed
+    r = mitsdf.render_frames(scene, dist, times, defines, spp=4, workers=2, quiet=True,
+                             loader=bake)
+    assert r.ok and len(set(r.workers)) == 2, r.failed
+    frames_equal(dist, serial, 2)
+    assert np.abs(exr(dist % 0) - exr(dist % 1)).mean() > 1e-3        # radius 0.6 vs 0.8
+    sdf = str(tmp_path / "sdf_%02d.exr")
+    assert mitsdf.render_frames(scene, sdf, times, defines, spp=4, quiet=True).ok
+    assert not np.array_equal(exr(sdf % 0), exr(serial % 0))
