@@ -117,7 +117,10 @@ class Hierarchy:
             t0, t1 = bounds.clip_box(ray.o, ray.d, b_lo, b_hi)
             return (t0 <= t1) & (t1 >= 0.0) & (t0 <= t_max(state))
 
-        return threaded_walk(self, node, node + self.size, met, visit, state, active,
+        arrays = (mi.Point3f(*(mi.Float(self.lo[:, a]) for a in range(3))),
+                  mi.Point3f(*(mi.Float(self.hi[:, a]) for a in range(3))),
+                  mi.UInt32(self.shape), mi.UInt32(self.skip))
+        return threaded_walk(arrays, node, node + self.size, met, visit, state, active,
                              lambda state: t_max(state) >= 0.0, "mitsdf.broad_phase")
 
 
@@ -143,14 +146,13 @@ def threaded(tree, lo, hi, signs=(1, 1, 1)):
     return out
 
 
-def threaded_walk(tree, node, end, met, visit, state, active, going, label):
-    """The walk of a threaded layout (``tree``: arrays lo, hi, shape, skip) from ``node`` to
+def threaded_walk(arrays, node, end, met, visit, state, active, going, label):
+    """The walk of a threaded layout (``arrays``: Dr.Jit arrays lo, hi, shape, skip; lo and
+    hi anything ``dr.gather(mi.Point3f, ...)`` reads) from ``node`` to
     ``end`` (per lane): ``visit(k, state, lanes)`` for each leaf whose box ``met(node, lo, hi,
     state)`` accepts, in layout order, a missed box skipping its subtree; ``going(state)``
     False ends a lane's walk. Returns the final state."""
-    lo = mi.Point3f(*(mi.Float(tree.lo[:, a]) for a in range(3)))
-    hi = mi.Point3f(*(mi.Float(tree.hi[:, a]) for a in range(3)))
-    shape, skip = mi.UInt32(tree.shape), mi.UInt32(tree.skip)
+    lo, hi, shape, skip = arrays
 
     def next_leaf(node, state, lanes):
         """The first node from ``node`` on that is a leaf the walk meets (``end``: none)."""

@@ -53,6 +53,9 @@ class ShapeRecord:
     # penumbra(o, d, t0, t1, params) -> min of the distance / t over [t0, t1], a closed form
     # (undistorted only, ``mitsdf.penumbras``)
     penumbra: Optional[Callable] = None
+    # stacked(makers) -> name -> (deps, fn): the makers of a composite's stacked children's
+    # values (``mitsdf.composite_tree``), in place of its children's prefixed ones
+    stacked: Optional[Callable] = None
 
     def local_distance(self, q):
         """Distance bound at the centred local point q (divide by L for a safe step)."""
@@ -61,7 +64,7 @@ class ShapeRecord:
 
 def make_record(kind, distance, exact, param_spec, bounds, center, matrix, distortion,
                 uv=None, sources=None, lipschitz=1.0, key=(), children=(), material=None,
-                penumbra=None):
+                penumbra=None, stacked=None):
     """The record of a shape, and its world bounding-box corners (the carrier's vertices).
 
     ``distance``: the field f(q, params) (``mitsdf.modifiers.compose``); ``param_spec``:
@@ -88,7 +91,8 @@ def make_record(kind, distance, exact, param_spec, bounds, center, matrix, disto
     bound, shadow = bounds_of(values)
     record = ShapeRecord(kind, distance, exact, params, distortion, values, bound, shadow, uv,
                          _host(spec), None if sources is None else dict(sources),
-                         key + (bound[0],), tuple(spec), tuple(children), material, penumbra)
+                         key + (bound[0],), tuple(spec), tuple(children), material, penumbra,
+                         stacked)
     world = [[sum(matrix[i][j] * p[j] for j in range(3)) + matrix[i][3] for i in range(3)]
              for p in corners]
     return record, world
@@ -115,6 +119,8 @@ def makers(record):
     remap = ("remap_gamma", "remap_delta", "remap_epsilon")
     for name, fn in record.distortion.attached_values(src).items():
         make[name] = (remap if name.startswith("remap") else (name,), fn)
+    if record.stacked is not None:
+        make.update(record.stacked(makers))
     for i, child in enumerate(record.children):
         for name, (deps, fn) in makers(child).items():
             make[f"c{i}.{name}"] = (tuple(f"c{i}.{d}" for d in deps), fn)
@@ -161,10 +167,10 @@ def widened(record, width):
         return dr.gather(mi.Float, v, idx)
 
     def widen(value):
-        # Only one-lane values are broadcast: an array of many values (sdf_grid's) is read
-        # by gathers, whose adjoint is a scatter-add already.
-        if not dr.grad_enabled(value) or dr.width(value) in (width,) or (
-                isinstance(value, mi.Float) and dr.width(value) != 1):
+        # Only one-lane values are broadcast: an array of many values (sdf_grid's, a
+        # composite's stacked children's) is read by gathers, whose adjoint is a scatter-add
+        # already.
+        if not dr.grad_enabled(value) or dr.width(value) != 1:
             return value
         if isinstance(value, mi.Transform4f):
             def mat(m):

@@ -59,6 +59,7 @@ import weakref
 import drjit as dr
 import mitsuba as mi
 
+from mitsdf import composite_tree
 from mitsdf.composite import CompositeCore
 from mitsdf.dispatch import _dispatch
 from mitsdf.plugins.sdf_shape import Core, Param, SDFShape
@@ -143,6 +144,7 @@ class SDFComposite(SDFShape):
             fail(plugin, "children", "are missing: a composite needs at least one nested "
                  "SDF shape")
         self.selector = None
+        self._tree_uid = composite_tree.new_uid()
         if not own_bsdf:
             self.selector = NearestChildBSDF(mi.Properties(), [
                 leaf for c in self.children for leaf in _leaves(c)])
@@ -159,9 +161,11 @@ class SDFComposite(SDFShape):
         k = values["smoothness"]
         smooth = k > 0.0 or dr.grad_enabled(self.params["smoothness"])
         records = [c.record for c in self.children]
-        cc = CompositeCore(self.OPERATOR, records, k, smooth,
-                           [len(_leaves(c)) for c in self.children],
-                           any(r.uv is not None for r in records))
+        leaves = [len(_leaves(c)) for c in self.children]
+        with_uv = any(r.uv is not None for r in records)
+        tree = composite_tree.applies(self.OPERATOR, records)
+        cc = (composite_tree.TreeCore(records, k, smooth, leaves, with_uv, self._tree_uid)
+              if tree else CompositeCore(self.OPERATOR, records, k, smooth, leaves, with_uv))
         bounds = cc.bounds(sum(float(modifiers.values[n]) for n in ("round", "onion")
                                if modifiers.on[n]))
         if bounds is None:
@@ -169,7 +173,7 @@ class SDFComposite(SDFShape):
                  "is empty")
         return Core(key=(type(self),) + cc.key(), distance=cc.distance, spec=cc.spec(),
                     bounds=bounds, lipschitz=1.0, uv=cc.uv if cc.with_uv else None,
-                    children=records,
+                    children=() if tree else records, stacked=cc.makers if tree else None,
                     material=cc.material if self.selector is not None else None)
 
     def _sources(self):

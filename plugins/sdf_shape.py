@@ -379,7 +379,7 @@ class SDFShape(mi.Mesh):
             core.spec + distortion.kernel_spec() + modifiers.kernel_spec(), bounds,
             values["center"], matrix, distortion, uv, sources=self._sources(), lipschitz=L,
             key=key, children=core.children, material=material,
-            penumbra=core.penumbra if plain else None)
+            penumbra=core.penumbra if plain else None, stacked=core.stacked)
         self._set_carrier([v for p in corners for v in p])
         self._applied = values
 
@@ -493,8 +493,9 @@ class Core:
     """What a shape holds in its own frame (``SDFShape.core``)."""
 
     def __init__(self, key, distance, spec, bounds, lipschitz=1.0, exact=None, uv=None,
-                 children=(), material=None, penumbra=None):
+                 children=(), material=None, penumbra=None, stacked=None):
         self.key, self.distance, self.spec, self.bounds = key, distance, spec, bounds
+        self.stacked = stacked
         self.lipschitz, self.exact, self.uv = lipschitz, exact, uv
         self.children, self.material, self.penumbra = children, material, penumbra
 
