@@ -53,7 +53,9 @@ distort_beta 1164 (1159) (at 96 points without the refinement; the tests hold at
 defaults).
 
 The first bounce's BSDF sample gets the same treatment (its direction fixed in the world,
-the origin the attached surface point): N = bsdf(d') / pdf(d) * L_i * (1 + div V -
+the origin the attached surface point; ``sdf_path``'s replay holds that direction fixed in the
+world too, not in the moving shading frame, or the edges' motion as the frame turns is in
+neither term: 5.7% short on a smaller, off-centre rippled sphere): N = bsdf(d') / pdf(d) * L_i * (1 + div V -
 detach(div V)), L_i the radiance that arrived through d (detached). It carries the edges the
 bounce ray sees (a rippled surface occluding itself, other shapes' outlines) for every depth
 behind it. Measured on a distorted sphere (alpha 6, beta 0.1) under a constant environment,

@@ -29,7 +29,7 @@ def weights(res=RES):
     return ((0.3 + xx) * (1.0 + 0.3 * np.cos(2.0 * yy)))[..., None] * np.array([1.0, 0.8, 0.6])
 
 
-def setting(integrator, shape, spp, res=RES):
+def setting(integrator, shape, spp, res=RES, sampler="independent"):
     """The scene of this setting with ``integrator`` and ``shape`` (dicts): a constant
     environment, the camera on +z, a tent filter (shared by ``mitsdf_studies.silhouettes``)."""
     T = mi.ScalarTransform4f
@@ -40,15 +40,23 @@ def setting(integrator, shape, spp, res=RES):
                    "to_world": T().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
                    "film": {"type": "hdrfilm", "width": res, "height": res,
                             "pixel_format": "rgb", "rfilter": {"type": "tent"}},
-                   "sampler": {"type": "independent", "sample_count": spp}}})
+                   "sampler": {"type": sampler, "sample_count": spp}}})
 
 
-def scene(spp, res=RES, **integrator):
+# The sphere's radius and centre and the sampler: the bench's workload, and issue 26's other
+# one (a smaller sphere off centre, a stratified sampler), whose ripples hide more of the
+# bounce rays' hemisphere.
+WORKLOADS = {"bench": (0.8, [0.1, 0.05, 0.0], "independent"),
+             "off_centre": (0.6, [0.25, -0.15, 0.0], "stratified")}
+
+
+def scene(spp, res=RES, workload="bench", **integrator):
+    radius, center, sampler = WORKLOADS[workload]
     return setting({"type": "sdf_path", "max_depth": 2, "warp": True, **integrator},
-                   {"type": "sdf_sphere", "radius": 0.8, "center": [0.1, 0.05, 0.0],
+                   {"type": "sdf_sphere", "radius": radius, "center": center,
                     "distort_alpha": 6.0, "distort_beta": 0.1,
                     "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.3}}},
-                   spp, res)
+                   spp, res, sampler)
 
 
 def _moved(params, key, base, x):
@@ -56,9 +64,9 @@ def _moved(params, key, base, x):
     params.update()
 
 
-def finite_difference(key, seeds, spp, res=RES):
+def finite_difference(key, seeds, spp, res=RES, workload="bench"):
     """Mean and standard error over ``seeds`` of (f(+h) - f(-h)) / 2h, each with one seed."""
-    sc = scene(spp, res)
+    sc = scene(spp, res, workload)
     w = weights(res)
     params = mi.traverse(sc)
     base = type(params[key])(params[key])
@@ -75,10 +83,10 @@ def finite_difference(key, seeds, spp, res=RES):
     return statistics.fmean(values), err
 
 
-def forward(key, seed, spp, res=RES, **integrator):
+def forward(key, seed, spp, res=RES, workload="bench", **integrator):
     """Forward-mode derivative of sum(image * W) along ``key`` (a fresh scene: a warp render
     leaves AD state that a second forward pass of the same scene trips over)."""
-    sc = scene(spp, res, **integrator)
+    sc = scene(spp, res, workload, **integrator)
     params = mi.traverse(sc)
     base = type(params[key])(params[key])
     theta = mi.Float(0.0)
