@@ -21,7 +21,7 @@ import mitsuba as mi
 import numpy as np
 
 import mitsdf
-from mitsdf.tracer import PRESETS, TracerSettings
+from mitsdf.trace.tracer import PRESETS, TracerSettings
 from mitsdf_studies import cornell_alone, distorted_derivatives, frozen, many, warp_trade
 from mitsdf_studies.gradient_cost import gradient_cost
 from mitsdf_studies.peers import path_peer, peers

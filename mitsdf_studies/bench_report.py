@@ -114,7 +114,7 @@ def missed(r):
                      f"shapes add x{pp['sdf_path']['ms'] / pp['sdf_path native']['ms']:.2f} "
                      "over `sdf_path` on native shapes (see \"Path tracing\" below)."
                      + _kernels(pp, "sdf_path", "path") + " The native interactions go "
-                     "through mitsdf's lookup (`mitsdf.dispatch`), whose switch traces each "
+                     "through mitsdf's lookup (`mitsdf.trace.dispatch`), whose switch traces each "
                      "native shape's code apart; Mitsuba's own call (taken with "
                      "`dispatch.OTHERS_MAX` >= 0 where few other shapes are alive; off by "
                      "default: its kernels change with what else the process holds) compiles "
@@ -127,7 +127,7 @@ def missed(r):
         native = p["analytic_soft"]["ms"] - p["analytic"]["ms"]
         notes.append(f"- Under `sdf_phong`'s default soft shadows the SDF sphere takes "
                      f"x{soft['value']:.2f} the analytic one. Its penumbra is in closed form "
-                     "(`mitsdf.penumbras`: the exact minimum of k h / t along the shadow ray, "
+                     "(`mitsdf.trace.penumbras`: the exact minimum of k h / t along the shadow ray, "
                      "one float32 evaluation, only in packets holding a lit lane) and costs "
                      f"{shadow:.1f} ms at {sb['res']}^2, where "
                      f"a native shape casts a hard shadow, one ray test ({native:.1f} ms); the "
@@ -156,7 +156,7 @@ def missed(r):
             f"Its cheapest row ({cheapest['points']} points, refine {cheapest['refine']}) costs "
             f"x{floor:.1f} ({100 * cheapest['rel_error']:.0f}% off). What does not grow with "
             "the points is the primal sample, the stencil's or grid's rays and the splat's "
-            "derivative (one launch, `mitsdf.film_derivative`); what does is the points' "
+            "derivative (one launch, `mitsdf.diff.film_derivative`); what does is the points' "
             "distances and gradients (Dr.Jit's kernel history). The errors are against the mean "
             f"of {len(wt.get('seeds', [1]))} seeds' finite differences at {wt['fd_spp']} spp; "
             "one seed's warp derivative scatters by about 1% at 16 spp, so rows within 1% of "
@@ -315,7 +315,7 @@ def write_report(r, out):
     lines += ["", f"## Many shapes ({mr['meta']['res']}^2, 1 spp, {mr['meta']['integrator']}; a "
               "grid of spheres on a floor, every fourth SDF sphere distorted)", "",
               "Run alone: `python -m mitsdf_studies.many --out DIR`. From "
-              "`mitsdf.query.BROAD_PHASE_MIN` box-bounded shapes on, SDF shapes go through the "
+              "`mitsdf.trace.query.BROAD_PHASE_MIN` box-bounded shapes on, SDF shapes go through the "
               "broad phase (families gathered by index, a threaded BVH over their boxes walked in Dr.Jit).", "",
               "| spheres | SDF load s | SDF first frame s | SDF ms | analytic ms | SDF / analytic |",
               "|---|---|---|---|---|---|"]
@@ -325,7 +325,7 @@ def write_report(r, out):
     lines += ["", "A 1-sphere scene's frame while a 256-sphere scene is loaded in the same process, "
               "and after that one is deleted. Mitsuba's calls of BSDFs and shapes go through every "
               "instance alive in the process, so its own spheres pay; mitsdf's integrators look "
-              "BSDFs and emitters up among the scene's own (`mitsdf.dispatch`). The targets divide "
+              "BSDFs and emitters up among the scene's own (`mitsdf.trace.dispatch`). The targets divide "
               "the beside time by the mean of the alone and after-delete times, which bracket it:",
               "",
               "| spheres, integrator | alone ms | beside ms | after delete ms |",

@@ -47,7 +47,7 @@ def run_frames(scene, folder, workers):
     """Wall time of the 16 frames through render_frames (actors' start included), and the
     time from the first frame written to the last (the steady rate)."""
     import mitsdf
-    from mitsdf.frames import parse_frames
+    from mitsdf.frames.plan import parse_frames
     stamps = []
     t0 = time.perf_counter()
     r = mitsdf.render_frames(scene, os.path.join(folder, f"w{workers}_%02d.exr"),
@@ -109,7 +109,7 @@ def frame_times(scene, runs=3):
     this machine now (what 2 workers can gain at most)."""
     import drjit as dr
     import mitsuba as mi
-    from mitsdf.render import render_batch
+    from mitsdf.frames.render import render_batch
     s = mi.load_file(scene, width=str(WIDTH), height=str(HEIGHT), beta="0.1", box_x="2.4")
     render_batch(s, SPP, 0)
     pool = dr.thread_count()

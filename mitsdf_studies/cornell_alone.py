@@ -1,5 +1,5 @@
 """``sdf_path`` against ``path`` on the Cornell box with each scene alone in a process of its
-own, as a user's first render is, and what ``mitsdf.dispatch``'s lookup of the native
+own, as a user's first render is, and what ``mitsdf.trace.dispatch``'s lookup of the native
 surface interactions costs there: the same ``sdf_path`` render with Mitsuba's own call
 forced (``SceneCalls._alone``; by default the lookup serves: ``dispatch.OTHERS_MAX`` -1, and
 even at 32 this box's 4 merged native meshes are outnumbered by the 5 other shapes alive,
@@ -21,7 +21,7 @@ def _worker(kind, mitsuba_call, size, spp):
     import mitsuba as mi
     mi.set_variant("llvm_ad_rgb")
     import mitsdf  # noqa: F401  (the plugins)
-    from mitsdf import dispatch
+    from mitsdf.trace import dispatch
     from mitsdf_studies.cornell import cornell_box
     if mitsuba_call:
         # Study only: Mitsuba's call wherever the scene has more natives than are inlined.

@@ -23,7 +23,7 @@ import numpy as np
 from mitsdf_studies.reference import (box_t, distort, ellipsoid_t, march_first_root, plane_t,
                                       rays_at, sdf_sphere64, sdf_torus64, sphere_clear,
                                       sphere_t, unit)
-from mitsdf.tracer import TracerSettings
+from mitsdf.trace.tracer import TracerSettings
 from mitsdf_studies.rays import hits_and_steps
 
 STEP_CAP = TracerSettings().max_steps   # one march, grazes included, per ray and shape
@@ -377,7 +377,7 @@ def memory_4k(spp=16):
     with as_file(files("mitsdf_studies") / "scenes") as scenes, \
             tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "mitsdf.cli", "render",
+        subprocess.run([sys.executable, "-m", "mitsdf.app.cli", "render",
                         os.path.join(scenes, "showcase.xml"), "-o", os.path.join(tmp, "4k.exr"),
                         "-D", "width=3840", "-D", "height=2160", "--spp", str(spp), "--quiet"],
                        check=True, cwd=tmp, stdout=subprocess.DEVNULL)

@@ -8,7 +8,7 @@ scene. ``mitsdf bench`` runs it as one of its parts; alone:
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf.tracer import TracerSettings
+from mitsdf.trace.tracer import TracerSettings
 
 
 def _cases(tiny):

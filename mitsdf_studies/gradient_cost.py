@@ -3,7 +3,7 @@
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf.tracer import TracerSettings
+from mitsdf.trace.tracer import TracerSettings
 from mitsdf_studies.timing import kernel_ms, timed_together
 from mitsdf_studies.workloads import sphere_workload
 

@@ -58,7 +58,7 @@ def measure(n, sdf, runs, res=256, integrator=None, native_floor=None):
     t0 = time.perf_counter()
     frame(scene)
     first = time.perf_counter() - t0
-    # The second render may compile once more (mitsdf.shape_table); _median_frame warms up.
+    # The second render may compile once more (mitsdf.shapes.shape_table); _median_frame warms up.
     return {"n": n, "load_s": load, "first_s": first, "ms": _median_frame(scene, runs)}, scene
 
 
@@ -66,7 +66,7 @@ def other_scenes_cost(runs, res=256):
     """A 1-sphere scene's frame time alone, while a 256-sphere scene is loaded too, and after
     that one is deleted; for SDF spheres through ``sdf_phong`` and ``sdf_path``, on an SDF or
     a native floor, and, as the reference, Mitsuba's analytic ones through ``sdf_phong`` (Mitsuba's calls of BSDFs and
-    shapes go through every instance alive in the process: ``mitsdf.dispatch``)."""
+    shapes go through every instance alive in the process: ``mitsdf.trace.dispatch``)."""
     out = {}
     for kind, sdf, integrator, floor in (
             ("sdf", True, None, False), ("sdf_path", True, {"type": "sdf_path"}, False),

@@ -64,7 +64,7 @@ def blend64(p):
 
 
 def menger64(p, size=1.0, iterations=3):
-    """mitsdf.fractals.menger in float64 (its defaults): a 1-Lipschitz bound, zero exactly
+    """mitsdf.shapes.fractals.menger in float64 (its defaults): a 1-Lipschitz bound, zero exactly
     on the sponge's surface."""
     u = p / size
     q = np.abs(u) - 1.0
@@ -241,7 +241,7 @@ def run(steps, runs, out, samples, only=None):
             ours = os.path.join(work, f"mitsdf_{si}_{h}.stl")
             mc = os.path.join(work, f"mc_{si}_{h}.stl")
             theirs = os.path.join(work, f"sdf_{si}_{h}.stl")
-            mine = [sys.executable, "-m", "mitsdf.cli", "mesh", scene, "-o", ours, "--step",
+            mine = [sys.executable, "-m", "mitsdf.app.cli", "mesh", scene, "-o", ours, "--step",
                     str(h), "--quiet"]
             env = dict(os.environ, HOME=tempfile.mkdtemp(prefix="home_", dir=work))
             cold = wall(mine, env)
@@ -290,7 +290,7 @@ def report(rows, runs, peer, samples, load):
         "",
         "Errors in steps against a float64 NumPy field of the shape (the example: its CSG of "
         "exact distances; the blend: the quadratic smooth minimum of the spheres' distances; "
-        "the sponge: `mitsdf.fractals.menger` written in float64, a 1-Lipschitz bound that is "
+        "the sponge: `mitsdf.shapes.fractals.menger` written in float64, a 1-Lipschitz bound that is "
         "zero exactly on the surface): vertex |F| (max, p99); surface to mesh: "
         f"{samples:,} points of the true surface (float64 Newton) to the nearest triangle "
         "(max, p99; the largest at creases); mesh to surface: as many random points of the "

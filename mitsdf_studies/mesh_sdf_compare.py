@@ -11,7 +11,7 @@ analytic sphere further than ``chord`` from its surface).
     .venv/bin/python -m mitsdf_studies.mesh_sdf_compare [N [LIBRARY,... [REPEATS]]]
 
 A library that is not installed is reported as such. The numbers are in the docstring of
-mitsdf/grids_io.py.
+mitsdf/mesh/grids.py.
 """
 
 import sys

@@ -22,7 +22,7 @@ differences at 512 spp over four, as ``tests/test_overlap_derivatives.py -s`` pr
 
 The sdf_path rows' remaining error: the crease where the sphere enters the box (an edge of
 shading under one bounce; the warp does not differentiate creases) and the first bounce's
-fields starting ``mitsdf.warp.NEAR`` from the shading point (torus: 106, 108, 122, 144 at
+fields starting ``mitsdf.diff.warp.NEAR`` from the shading point (torus: 106, 108, 122, 144 at
 NEAR 0.01, 0.03, 0.1, 0.3).
 """
 
@@ -48,7 +48,7 @@ CASES = {
               "bsdf": _diffuse([0.7, 0.3, 0.2])},
         # One BSDF for both: the crease where they meet is then no edge of colour (the warp
         # differentiates silhouettes, not creases: a moving crease between two BSDFs is
-        # the documented bias of ``mitsdf.warp``).
+        # the documented bias of ``mitsdf.diff.warp``).
         "b": {"type": "sdf_box", "center": [0.55, 0.1, 0.0], "half_extents": [0.3, 0.3, 0.3],
               "bsdf": _diffuse([0.7, 0.3, 0.2])}}, "a.radius", 2e-2),
     "torus_beside_box": ({

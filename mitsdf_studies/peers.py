@@ -7,7 +7,7 @@ import mitsuba as mi
 import drjit as dr
 import numpy as np
 
-from mitsdf.tracer import TracerSettings
+from mitsdf.trace.tracer import TracerSettings
 from mitsdf_studies.timing import kernel_ms, render, timed, timed_together
 from mitsdf_studies.workloads import ALBEDO, LIGHT, SPHERE_CAM, sphere_workload
 

@@ -8,7 +8,7 @@ import re
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf.tracer import TracerSettings
+from mitsdf.trace.tracer import TracerSettings
 from mitsdf_studies.rays import to_mi_ray
 from mitsdf_studies.timing import render, timed, timed_together
 from mitsdf_studies.workloads import load_showcase, showcase_xml
@@ -81,7 +81,7 @@ def sphere_breakdown(res, runs):
     o, d = none.rays
     ray = to_mi_ray(o, d)
     import mitsdf
-    from mitsdf.query import intersect_with_stats
+    from mitsdf.trace.query import intersect_with_stats
     traced = TracerSettings(closed_form=False, newton_steps=0)
 
     def march():

@@ -7,8 +7,8 @@ import mitsuba as mi
 import numpy as np
 
 import mitsdf
-from mitsdf import kernel_data
-from mitsdf.query import intersect_with_stats
+from mitsdf.platform import kernel_data
+from mitsdf.trace.query import intersect_with_stats
 
 
 def to_mi_ray(o, d):

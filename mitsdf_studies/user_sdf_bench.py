@@ -24,8 +24,9 @@ mi.set_variant("llvm_ad_rgb")
 import numpy as np  # noqa: E402
 
 import mitsdf  # noqa: E402
-from mitsdf import fractals, intersections, parameterisations, primitives  # noqa: E402
-from mitsdf.plugins.sdf_shape import by_name  # noqa: E402
+from mitsdf.shapes import fractals, parameterisations, primitives  # noqa: E402
+from mitsdf.shapes.model import by_name  # noqa: E402
+from mitsdf.trace import intersections
 from mitsdf_studies.rays import hits_and_steps  # noqa: E402
 from mitsdf_studies.timing import render, timed_together  # noqa: E402
 
@@ -34,7 +35,7 @@ T = mi.ScalarTransform4f
 
 def register_box():
     """The built-in box's definition, through the public API."""
-    if "user_box" not in mitsdf.user_sdf.registered():
+    if "user_box" not in mitsdf.shapes.user_sdf.registered():
         mitsdf.register_sdf("user_box", primitives.box, params={"half_extents": [1.0, 1.0, 1.0]},
                             bounds=lambda v: ([-x for x in v["half_extents"]], v["half_extents"]),
                             exact=by_name(intersections.box), uv=parameterisations.box)

@@ -1,5 +1,5 @@
 """The warp's trade: silhouette-derivative error against time, over the tracer settings
-``warp_points``, ``warp_refine``, ``warp_epsilon`` and ``warp_grid`` (``mitsdf.warp``), as
+``warp_points``, ``warp_refine``, ``warp_epsilon`` and ``warp_grid`` (``mitsdf.diff.warp``), as
 ``mitsdf bench`` reports it.
 
 Workload: a flat-shaded distorted ``sdf_sphere`` (alpha 4, beta 0.08; ``sdf_phong``,
@@ -17,7 +17,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf.tracer import TracerSettings
+from mitsdf.trace.tracer import TracerSettings
 
 SPP, FD_SPP, FD_H, SEED = 16, 256, 1e-2, 7
 SEEDS = (7, 8, 9, 10)

@@ -9,7 +9,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf.tracer import TracerSettings
+from mitsdf.trace.tracer import TracerSettings
 from mitsdf_studies.rays import hits_and_steps
 from mitsdf_studies.reference import plane_t, sphere_clear, sphere_t
 

@@ -18,7 +18,7 @@ Parameters of every procedural sky (``to_world``, ``scale``, ``speed``, ``base_c
 
 import mitsuba as mi
 
-from mitsdf import sky
+from mitsdf.emitters import sky
 from mitsdf.plugins.sky_emitter import ProceduralSky
 
 

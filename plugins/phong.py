@@ -28,7 +28,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf.props import ConstantColor, ParameterError, fail, read_float, reject_unknown
+from mitsdf.platform.props import ConstantColor, ParameterError, fail, read_float, reject_unknown
 
 PLUGIN = "phong"
 

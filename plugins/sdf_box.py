@@ -5,7 +5,7 @@
 ================= ====== ===========================
 
 Plus the common SDF parameters (see ``sdf_shape``). Distance: exact. Undistorted (no
-distortion, no remap), it is intersected in closed form (``mitsdf.intersections``) unless
+distortion, no remap), it is intersected in closed form (``mitsdf.trace.intersections``) unless
 the tracer setting ``closed_form`` is false.
 
 uv: Mitsuba's ``cube`` layout, so that a texture maps onto ``sdf_box`` as onto a ``cube``
@@ -37,8 +37,9 @@ abs(a_i) (the box scaled about its centre through the hit point), so uv stays in
 
 import mitsuba as mi
 
-from mitsdf import intersections, parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, by_name, sdf_class
+from mitsdf.shapes import parameterisations, primitives
+from mitsdf.shapes.model import Param, by_name, sdf_class
+from mitsdf.trace import intersections
 
 SDFBox = sdf_class(
     "sdf_box", primitives.box,

@@ -7,10 +7,10 @@
 ============ ====== ================================================
 
 Plus the common SDF parameters (see ``sdf_shape``). Distance: exact. Undistorted and
-unmodified, it is intersected in closed form (``mitsdf.intersections.capsule``: a tube and two
+unmodified, it is intersected in closed form (``mitsdf.trace.intersections.capsule``: a tube and two
 balls, in float64) unless the tracer setting ``closed_form`` is false.
 
-uv: about the axis a -> b (``mitsdf.parameterisations.around_axis``): u the angle about it, 0
+uv: about the axis a -> b (``mitsdf.shapes.parameterisations.around_axis``): u the angle about it, 0
 along s of ``mi.coordinate_system(axis)``, v the position along the segment in [0, 1] (the
 hemispherical ends take v = 0 at a and 1 at b); dp_du = to_world(2 pi (axis x r)), r the
 radial part of q, dp_dv = to_world(b - a).
@@ -27,9 +27,10 @@ radial part of q, dp_dv = to_world(b - a).
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import intersections, parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, by_name, sdf_class
-from mitsdf.props import fail
+from mitsdf.platform.props import fail
+from mitsdf.shapes import parameterisations, primitives
+from mitsdf.shapes.model import Param, by_name, sdf_class
+from mitsdf.trace import intersections
 
 
 def _bounds(v):

@@ -18,7 +18,7 @@ composite's frame (the composite's q, after its own modifiers and distortion).
 - ``sdf_difference``: the first child minus all the others, -smin(-a, b);
 
 folded left over the children. A child's distance is converted into the composite's units by
-its Lipschitz factor and its transform's smallest scale (``mitsdf.composite``), so the fold
+its Lipschitz factor and its transform's smallest scale (``mitsdf.shapes.composite``), so the fold
 is a safe 1-Lipschitz bound. Bounds: a union's box is the union of its children's, an
 intersection's their overlap, a difference's its first child's, padded by k / 4. A composite
 is one shape: its children are not rendered on their own, and it joins the broad phase as any
@@ -59,12 +59,13 @@ import weakref
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import composite_tree
-from mitsdf.composite import CompositeCore
-from mitsdf.dispatch import _dispatch
-from mitsdf.plugins.sdf_shape import Core, Param, SDFShape
-from mitsdf.props import fail
-from mitsdf.shape_record import is_sdf_shape
+from mitsdf.platform.props import fail
+from mitsdf.plugins.sdf_shape import SDFShape
+from mitsdf.shapes import composite_tree
+from mitsdf.shapes.composite import CompositeCore
+from mitsdf.shapes.model import Core, Param
+from mitsdf.shapes.shape_record import is_sdf_shape
+from mitsdf.trace.dispatch import _dispatch
 
 
 class NearestChildBSDF(mi.BSDF):

@@ -7,7 +7,7 @@
 =================== ====== ====================================================
 
 Plus the common SDF parameters (see ``sdf_shape``). Distance: exact (the meridian
-trapezoid's, ``mitsdf.primitives.cone``). Always sphere-traced.
+trapezoid's, ``mitsdf.shapes.primitives.cone``). Always sphere-traced.
 
 uv: as ``sdf_cylinder``'s: u the angle about y (0 along +z), v = (y + half_height) /
 (2 half_height), caps at v = 0 and 1; dp_du = to_world(2 pi (y x r)), dp_dv =
@@ -24,9 +24,9 @@ to_world(2 half_height e_y).
 
 import mitsuba as mi
 
-from mitsdf import parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, sdf_class
-from mitsdf.props import fail
+from mitsdf.platform.props import fail
+from mitsdf.shapes import parameterisations, primitives
+from mitsdf.shapes.model import Param, sdf_class
 
 
 def _uv(q, half_height, radius_bottom, radius_top):

@@ -6,10 +6,10 @@
 ================ ====== ==================================
 
 Plus the common SDF parameters (see ``sdf_shape``). Distance: exact. Undistorted and
-unmodified, it is intersected in closed form (``mitsdf.intersections.cylinder``, float64)
+unmodified, it is intersected in closed form (``mitsdf.trace.intersections.cylinder``, float64)
 unless the tracer setting ``closed_form`` is false.
 
-uv: about the y axis (``mitsdf.parameterisations.around_axis``): u the angle about y, 0 along
+uv: about the y axis (``mitsdf.shapes.parameterisations.around_axis``): u the angle about y, 0 along
 +z (s of ``mi.coordinate_system(+y)``), v = (y + half_height) / (2 half_height); the caps take
 v = 0 (bottom) and 1 (top) and the angle of the point; dp_du = to_world(2 pi (y x r)), r the
 radial part of q, dp_dv = to_world(2 half_height e_y).
@@ -24,8 +24,9 @@ radial part of q, dp_dv = to_world(2 half_height e_y).
 
 import mitsuba as mi
 
-from mitsdf import intersections, parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, by_name, sdf_class
+from mitsdf.shapes import parameterisations, primitives
+from mitsdf.shapes.model import Param, by_name, sdf_class
+from mitsdf.trace import intersections
 
 
 def _uv(q, radius, half_height):

@@ -6,9 +6,9 @@
 
 Plus the common SDF parameters (see ``sdf_shape``). Distance: a 1-Lipschitz *bound*, not the
 seed's (Quilez's) approximation, which overestimates the distance by up to ~3000x at an axis
-ratio of 1:100 and so lets rays step through the surface (see ``mitsdf.primitives``). The price
+ratio of 1:100 and so lets rays step through the surface (see ``mitsdf.shapes.primitives``). The price
 is slower convergence on very elongated ellipsoids. Undistorted (no
-distortion, no remap), it is intersected in closed form (``mitsdf.intersections``) unless
+distortion, no remap), it is intersected in closed form (``mitsdf.trace.intersections``) unless
 the tracer setting ``closed_form`` is false.
 
 uv: the angles of ``sdf_sphere`` (Mitsuba's ``sphere``) of q / radii, the ellipsoid being the
@@ -26,8 +26,9 @@ that of the direction of q / radii.
 
 import mitsuba as mi
 
-from mitsdf import intersections, parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, by_name, sdf_class
+from mitsdf.shapes import parameterisations, primitives
+from mitsdf.shapes.model import Param, by_name, sdf_class
+from mitsdf.trace import intersections
 
 SDFEllipsoid = sdf_class(
     "sdf_ellipsoid", primitives.ellipsoid,

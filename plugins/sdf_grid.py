@@ -19,7 +19,7 @@ The same data and ``to_world`` as an ``sdfgrid`` give the same surface.
 Distance: the trilinear interpolant of the values, extended outside the cube and clipped at its
 faces so that it is a safe bound everywhere; its Lipschitz factor is measured from the data
 (the largest gradient of the interpolant over the cells), so a grid that is not a distance
-field is traced safely too (``mitsdf.grid``, which derives both). Normals are the interpolant's
+field is traced safely too (``mitsdf.shapes.grid``, which derives both). Normals are the interpolant's
 gradient; uv is the box's (``sdf_box``'s ``cube`` layout on the unit cube).
 
 ``mi.traverse``: ``data`` (an ``mi.TensorXf`` of the shape given; ``.vol`` files give (Z, Y,
@@ -52,9 +52,10 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf import grid
-from mitsdf.plugins.sdf_shape import Core, SDFShape, _scalars
-from mitsdf.props import fail
+from mitsdf.platform.props import fail
+from mitsdf.plugins.sdf_shape import SDFShape
+from mitsdf.shapes import grid
+from mitsdf.shapes.model import Core, scalars
 
 _uids = itertools.count()
 _fields = {}        # resolution -> the distance function (one kernel per resolution)
@@ -82,7 +83,7 @@ class SDFGrid(SDFShape):
     PARAMS = (GridData(),)
 
     def __init__(self, props):
-        # Its own family in the broad phase (mitsdf.shape_table): a grid's values are one
+        # Its own family in the broad phase (mitsdf.shapes.shape_table): a grid's values are one
         # array, not stacked with another grid's.
         self._uid = next(_uids)
         super().__init__(props)
@@ -92,7 +93,7 @@ class SDFGrid(SDFShape):
         values = {"data": grid.as_array(self.plugin, data)}
         for name, value in self.params.items():
             if name != "data":
-                values[name] = _scalars(value)
+                values[name] = scalars(value)
         return values
 
     def core(self, values, distortion, modifiers):

@@ -5,7 +5,7 @@
 =========== ====== ==========================================
 
 Plus the common SDF parameters (see ``sdf_shape``). Distance: exact
-(``mitsdf.primitives.octahedron``). Always sphere-traced.
+(``mitsdf.shapes.primitives.octahedron``). Always sphere-traced.
 
 uv: Mitsuba's sphere parameterisation of the direction of q (as ``sdf_sphere``'s, local z
 the pole): u = phi / (2 pi), v = theta / pi.
@@ -19,8 +19,8 @@ the pole): u = phi / (2 pi), v = theta / pi.
 
 import mitsuba as mi
 
-from mitsdf import parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, sdf_class
+from mitsdf.shapes import parameterisations, primitives
+from mitsdf.shapes.model import Param, sdf_class
 
 
 def _uv(q, size):

@@ -12,7 +12,7 @@ by path replay as Mitsuba's ``prb``.
 ``warp``                  boolean differentiate the silhouettes seen by primary rays and
                                   the shadow edges that SDF shapes cast on what
                                   they see, by warp fields of the SDFs
-                                  (``mitsdf.warp``); needs a smooth film filter
+                                  (``mitsdf.diff.warp``); needs a smooth film filter
                                   (e.g. gaussian) and a pinhole sensor (false)
 ========================= ======= ===========================================================
 
@@ -30,12 +30,12 @@ plus the interior derivatives of SDF hits with respect to shape parameters (the 
 derivative of each hit; each bounce ray is spawned detached, as in ``prb``). Silhouettes
 seen by primary rays are differentiated with ``warp`` true (a reparameterisation of the
 primary rays by a warp field of the SDFs, after Vicini, Speierer and Jakob 2022: see
-``mitsdf.warp``; a gradient render costs about 6 times the plain gradient render at the
+``mitsdf.diff.warp``; a gradient render costs about 6 times the plain gradient render at the
 default ``warp_points`` and ``warp_refine``, 1.7 times with ``warp_grid`` 0.5 at 8 points (a
 bias of O(g)), measured in ``docs/bench`` "Warp"; the primal
 nothing more; within a few percent on smooth shapes, biased by ~15% at sharp edges such as
 a box's). With ``warp`` the edges that SDF shapes cast on the first bounce are
-differentiated too, in both of its samples (``mitsdf.warp.first_bounce_terms``): the emitter
+differentiated too, in both of its samples (``mitsdf.diff.warp.first_bounce_terms``): the emitter
 sample's direction (shadow edges; within 3% of finite differences on a sphere's and a
 distorted sphere's shadow) and the BSDF sample's (what the bounce ray sees, e.g. a rippled
 surface occluding itself). Not differentiated: edges seen by later bounces.
@@ -51,11 +51,13 @@ surface occluding itself). Not differentiated: edges seen by later bounces.
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import dispatch, query, warp
-from mitsdf.props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS, read_bool, read_int,
-                          read_tracer_settings, reject_unknown)
+from mitsdf.diff import warp
+from mitsdf.platform.props import read_bool, read_int, reject_unknown
+from mitsdf.trace import dispatch, query
+from mitsdf.trace.tracer_props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS,
+                                       read_tracer_settings)
 
-# The tracer settings' rows of the parameter table, written once (mitsdf.props).
+# The tracer settings' rows of the parameter table, written once (mitsdf.platform.props).
 __doc__ = __doc__.replace("{tracer_settings}\n", TRACER_TABLE_ROWS)
 PLUGIN = "sdf_path"
 mis_weight = mi.ad.integrators.common.mis_weight
@@ -74,7 +76,7 @@ class SDFPath(warp.WarpedRBIntegrator):
     # The module docstring is the plugin's reference; help() on the class shows it too.
     __doc__ = __doc__
     PLUGIN = PLUGIN
-    EMITTER_WARP = True   # mitsdf.warp adds the shadow edges of the first bounce's emitter sample
+    EMITTER_WARP = True   # mitsdf.diff.warp adds the shadow edges of the first bounce's emitter sample
 
     def __init__(self, props):
         _check_props(props)
@@ -135,7 +137,7 @@ class SDFPath(warp.WarpedRBIntegrator):
         calls = dispatch.SceneCalls(scene)
 
         # With ``warp`` the differential phases get the primary ray attached (reparameterised
-        # by mitsdf.warp): its first intersection follows the warp; all else is detached.
+        # by mitsdf.diff.warp): its first intersection follows the warp; all else is detached.
         primary = ray if (self.warp and not primal) else None
         ray = mi.Ray3f(dr.detach(ray))
         depth = mi.UInt32(0)
@@ -202,7 +204,7 @@ class SDFPath(warp.WarpedRBIntegrator):
                         ray_em.o = dr.fma(ray_em.d, ray_em.maxt, ray_em.o)
                         ray_em.maxt = dr.largest(ray_em.maxt)
                         # Emitters are native shapes, and nothing lies between: native query
-                        # (its interaction over the scene's own shapes: mitsdf.dispatch).
+                        # (its interaction over the scene's own shapes: mitsdf.trace.dispatch).
                         si_em = calls.surface_interaction(
                             scene.ray_intersect_preliminary(ray_em, active=textured), ray_em,
                             mi.RayFlags.All, textured)
@@ -259,7 +261,7 @@ class SDFPath(warp.WarpedRBIntegrator):
                     wo = bsdf_sample.wo
                     if dr.hint(primary is not None, mode="scalar"):
                         # The first bounce's direction held fixed in the world, not in the
-                        # moving shading frame: the frame that mitsdf.warp's bounce field
+                        # moving shading frame: the frame that mitsdf.diff.warp's bounce field
                         # assumes (first_bounce_terms: the edges seen along a fixed
                         # direction). Held in the frame, the direction turned with the
                         # normal and the edges' motion that this turn causes was in neither

@@ -13,7 +13,7 @@ ambient term, every light's BSDF-weighted radiance times a hard or soft shadow, 
 {tracer_settings}
 ``hide_emitters``         boolean environment emitters are not seen as the background (false)
 ``warp``                  boolean differentiate the silhouettes seen by primary rays, by a
-                                  warp field of the SDFs (``mitsdf.warp``); needs a smooth
+                                  warp field of the SDFs (``mitsdf.diff.warp``); needs a smooth
                                   film filter (e.g. gaussian) and a pinhole sensor (false)
 ``aovs``                  string  comma-separated extra channels: "depth", "normal", "steps"
                                   ("")
@@ -52,13 +52,16 @@ differentiated as in ``sdf_path``; shadow edges are not (the shadow's value is d
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import dispatch, query, warp
-from mitsdf.props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS, ConstantColor, ParameterError,
-                          check_value, fail, read_bool, read_float, read_int, read_rgb,
-                          read_string, read_tracer_settings, reject_unknown)
-from mitsdf.tracer import hit_tolerance
+from mitsdf.diff import warp
+from mitsdf.platform.props import (ConstantColor, ParameterError, check_value, fail,
+                                   read_bool, read_float, read_int, read_rgb, read_string,
+                                   reject_unknown)
+from mitsdf.trace import dispatch, query
+from mitsdf.trace.tracer import hit_tolerance
+from mitsdf.trace.tracer_props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS,
+                                       read_tracer_settings)
 
-# The tracer settings' rows of the parameter table, written once (mitsdf.props).
+# The tracer settings' rows of the parameter table, written once (mitsdf.platform.props).
 __doc__ = __doc__.replace("{tracer_settings}\n", TRACER_TABLE_ROWS)
 PLUGIN = "sdf_phong"
 SHADOWS = ("none", "hard", "soft")

@@ -31,9 +31,10 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import intersections, parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, by_name, sdf_class
-from mitsdf.props import fail
+from mitsdf.platform.props import fail
+from mitsdf.shapes import parameterisations, primitives
+from mitsdf.shapes.model import Param, by_name, sdf_class
+from mitsdf.trace import intersections
 
 
 def _distance(q, normal, offset, uv_scale):
@@ -65,7 +66,7 @@ class SDFPlane(sdf_class(
             fail(self.plugin, "normal", "must not be the zero vector")
 
     def lipschitz_bound(self, distortion, values):
-        # The plane's distance is linear in q: a tighter bound than the map's (mitsdf.domain).
+        # The plane's distance is linear in q: a tighter bound than the map's (mitsdf.shapes.domain).
         return distortion.lipschitz(linear_normal=_unit(values["normal"])[0])
 
     def local_bounds(self, values):

@@ -6,9 +6,9 @@
 
 Plus the parameters every SDF shape takes (``center``, ``to_world``, ``bsdf``, the
 distortion and the remap; see ``sdf_shape``). Distance: exact. Undistorted (no
-distortion, no remap), it is intersected in closed form (``mitsdf.intersections``), and its
+distortion, no remap), it is intersected in closed form (``mitsdf.trace.intersections``), and its
 soft shadow is the exact minimum of the penumbra term the march samples
-(``mitsdf.penumbras``), unless the tracer setting ``closed_form`` is false.
+(``mitsdf.trace.penumbras``), unless the tracer setting ``closed_form`` is false.
 
 uv: Mitsuba's ``sphere`` parameterisation, so that a texture maps onto ``sdf_sphere`` as onto a
 ``sphere`` of the same ``to_world``, ``center`` and ``radius``. With q = (inverse of
@@ -30,8 +30,9 @@ undistorted sphere's angles at the hit point).
 
 import mitsuba as mi
 
-from mitsdf import intersections, parameterisations, penumbras, primitives
-from mitsdf.plugins.sdf_shape import Param, by_name, sdf_class
+from mitsdf.shapes import parameterisations, primitives
+from mitsdf.shapes.model import Param, by_name, sdf_class
+from mitsdf.trace import intersections, penumbras
 
 SDFSphere = sdf_class(
     "sdf_sphere", primitives.sphere,

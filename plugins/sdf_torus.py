@@ -25,8 +25,8 @@ xz-plane. Distorted, uv is that of the torus of the same ring whose tube passes 
 
 import mitsuba as mi
 
-from mitsdf import parameterisations, primitives
-from mitsdf.plugins.sdf_shape import Param, sdf_class
+from mitsdf.shapes import parameterisations, primitives
+from mitsdf.shapes.model import Param, sdf_class
 
 
 def _bounds(v):

@@ -27,9 +27,9 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf.kernel_data import opaque_values
-from mitsdf.props import (ConstantColor, ParameterError, check_value, d65, fail, read_float,
-                          read_rgb, read_transform, reject_unknown, rgb_to_emission)
+from mitsdf.platform.kernel_data import opaque_values
+from mitsdf.platform.props import (ConstantColor, ParameterError, check_value, d65, fail, read_float,
+                                   read_rgb, read_transform, reject_unknown, rgb_to_emission)
 
 # Infinite emitters have no scene bounds here (Python emitters get no set_scene call): the
 # sampled position sits this far along the direction, far outside any scene of ours.
@@ -61,7 +61,7 @@ class ProceduralSky(mi.Emitter):
 
     def _refresh(self):
         """The accepted values, and the kernel's own copies of the parameters, made in one fixed order (see
-        mitsdf.kernel_data), so an edit through mi.traverse changes values, not the kernel."""
+        mitsdf.platform.kernel_data), so an edit through mi.traverse changes values, not the kernel."""
         self._accepted = self._values()
         m = self._accepted[2]
         values = opaque_values([(k, mi.Float, float(v[0])) for k, v in self.floats.items()]
@@ -69,7 +69,7 @@ class ProceduralSky(mi.Emitter):
                                    np.linalg.inv(m).astype(np.float32))])
         self.local_frame = values.pop("to_local")
         self.scalars = values
-        # The colours upsampled as emissions (see mitsdf.props.ConstantColor).
+        # The colours upsampled as emissions (see mitsdf.platform.props.ConstantColor).
         self.spectra = {k: ConstantColor([float(c[0]) for c in v], emissive=True)
                         for k, v in self.colors.items()}
 

@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Path-traced (sdf_path): the power-8 sdf_mandelbulb (a register_sdf shape, mitsdf/fractals.py) in rough gold on an sdf_plane, under the sky environment map. -->
+<!-- Path-traced (sdf_path): the power-8 sdf_mandelbulb (a register_sdf shape, mitsdf/shapes/fractals.py) in rough gold on an sdf_plane, under the sky environment map. -->
 <scene version="3.0.0">
     <default name="width" value="640"/>
     <default name="height" value="360"/>

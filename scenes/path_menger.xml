@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Path-traced (sdf_path): an sdf_menger sponge, 3 iterations (a register_sdf shape, mitsdf/fractals.py), rough plastic on an sdf_plane, under the sky environment map. -->
+<!-- Path-traced (sdf_path): an sdf_menger sponge, 3 iterations (a register_sdf shape, mitsdf/shapes/fractals.py), rough plastic on an sdf_plane, under the sky environment map. -->
 <scene version="3.0.0">
     <default name="width" value="640"/>
     <default name="height" value="360"/>

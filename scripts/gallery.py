@@ -17,7 +17,7 @@ import mitsuba as mi
 
 mi.set_variant("llvm_ad_rgb")
 import mitsdf  # noqa: E402,F401
-from mitsdf.render import render_passes, split_passes, write_image  # noqa: E402
+from mitsdf.frames.render import render_passes, split_passes, write_image  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 START, END = "<!-- gallery:start -->", "<!-- gallery:end -->"

@@ -8,7 +8,7 @@ From a target image rendered with hidden parameter values, ``mi.ad.Adam`` recove
 (a) ``silhouette``: the ``radius`` and the centre's x and y of a flat-shaded ``sdf_sphere``
     (``sdf_phong``, ambient light only: one colour) on a black background, where the image
     changes only at the silhouette. ``sdf_phong`` has ``warp`` on (silhouette derivatives,
-    ``mitsdf.warp``), the film a gaussian filter, the sampler 4 jittered samples per pixel
+    ``mitsdf.diff.warp``), the film a gaussian filter, the sampler 4 jittered samples per pixel
     with a new seed at each iteration, and Adam's step shrinking linearly to a tenth over
     the run (the gradients are noisy). Under a perspective camera a sphere's silhouette is a
     circle whose size depends on radius / distance only, so the depth cannot be told from

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Set up mitsdf on a fresh Debian 12 machine (root) or re-check an existing set-up quickly.
-# - a libLLVM that Dr.Jit can use (>= 16; Debian 12's default 14/15 cannot: see mitsdf/llvm.py)
+# - a libLLVM that Dr.Jit can use (>= 16; Debian 12's default 14/15 cannot: see mitsdf/platform/llvm.py)
 # - a virtual environment .venv with mitsdf installed (editable) and every extra (test, video,
 #   cluster, mesh, grids), so that both README commands give the whole package
 set -euo pipefail

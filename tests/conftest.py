@@ -18,7 +18,7 @@ def rng():
 def per_shape(monkeypatch):
     """per_shape(True): the broad phase from one box-bounded shape on; per_shape(False): never
     (every shape traced on its own). The cache of broad phases is cleared either way."""
-    from mitsdf import query
+    from mitsdf.trace import query
 
     def switch(on):
         monkeypatch.setattr(query, "BROAD_PHASE_MIN", 1 if on else 10 ** 9)

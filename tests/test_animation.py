@@ -15,8 +15,8 @@ from hypothesis import given, settings, strategies as st
 import mitsuba as mi
 
 import mitsdf
-from mitsdf import expressions, frames
-from mitsdf.expressions import ExpressionError
+from mitsdf.frames import expressions, plan as frames
+from mitsdf.frames.expressions import ExpressionError
 
 # A distorted ball under a sky, path traced at 16x16: `beta` (its distortion) and `radius`
 # are traversable, `x` (inside a transform) and `depth` (an integer) are reload-only.

@@ -190,7 +190,7 @@ def test06_cli_bake_renders_under_path(tmp_path, capsys):
     scene = tmp_path / "s.xml"
     scene.write_text(SCENE_XML)
     out = tmp_path / "out.png"
-    cmd = [sys.executable, "-m", "mitsdf.cli", "render", str(scene), "-o", str(out), "--quiet"]
+    cmd = [sys.executable, "-m", "mitsdf.app.cli", "render", str(scene), "-o", str(out), "--quiet"]
     r = subprocess.run(cmd + ["--bake", "0.05"], capture_output=True, text=True, timeout=300,
                        cwd=ROOT)
     assert r.returncode == 0, r.stderr
@@ -201,7 +201,7 @@ def test06_cli_bake_renders_under_path(tmp_path, capsys):
     edge = img[0, 0]
     assert abs(edge[0] - edge[1]) < 2                           # the grey sky around it
 
-    from mitsdf import cli
+    from mitsdf.app import cli
     for extra, words in (([], "cannot see SDF shapes"), (["--bake", "0"], "--bake must be")):
         code = cli.main(cmd[3:] + extra)
         err = capsys.readouterr().err.strip().splitlines()
@@ -220,7 +220,7 @@ def test07_cli_bakes_a_plane_inside_bake_box(tmp_path, capsys):
     scene.write_text(SCENE_XML.replace("</scene>", floor))
     out = tmp_path / "out.png"
     args = ["render", str(scene), "-o", str(out), "--quiet", "--bake", "0.1"]
-    from mitsdf import cli
+    from mitsdf.app import cli
     for extra, words in (([], "ground"), ([], "--bake-box"),
                          (["--bake-box=-3,-2,-3,3,-2,3"], "x0 < x1, y0 < y1"),):
         code = cli.main(args + extra)

@@ -5,7 +5,7 @@ import json
 from importlib.resources import files
 from pathlib import Path
 
-from mitsdf.cli import main
+from mitsdf.app.cli import main
 from mitsdf_studies.bench import TARGETS
 
 REPO = Path(__file__).resolve().parent.parent

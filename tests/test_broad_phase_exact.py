@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import mitsdf
-from mitsdf import query
+from mitsdf.trace import query
 from mitsdf_studies.reference import box_t, rays_at, sdf_box64, sphere_clear, sphere_t
 from mitsdf_studies.rays import to_mi_ray
 

@@ -11,7 +11,8 @@ import pytest
 
 import mitsuba as mi
 
-from mitsdf import cli, scene_file
+from mitsdf.app import cli
+from mitsdf.frames import scene_file
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENE = os.path.join(ROOT, "scenes", "firework_t0.xml")
@@ -96,8 +97,8 @@ def test04_bad_scene_names_file_line_and_parameter(tmp_path, capsys):
 
 
 def test05_entry_point_exits_nonzero_with_one_line(tmp_path):
-    """The one subprocess: ``python -m mitsdf.cli`` turns main's code into the exit status."""
-    r = subprocess.run([sys.executable, "-m", "mitsdf.cli", "render", SCENE, "-o",
+    """The one subprocess: ``python -m mitsdf.app.cli`` turns main's code into the exit status."""
+    r = subprocess.run([sys.executable, "-m", "mitsdf.app.cli", "render", SCENE, "-o",
                         str(tmp_path / "x.jpg")], capture_output=True, text=True, timeout=300,
                        cwd=ROOT)
     assert r.returncode == 2
@@ -210,7 +211,7 @@ def test10_mono_variant_writes_png_and_exr(tmp_path):
     # A subprocess: the CLI switches the process's variant.
     scene = os.path.join(os.path.dirname(__file__), "..", "scenes", "sphere_on_plane.xml")
     for out in ("m.png", "m.exr"):
-        r = subprocess.run([sys.executable, "-m", "mitsdf.cli", "render", scene, "-o",
+        r = subprocess.run([sys.executable, "-m", "mitsdf.app.cli", "render", scene, "-o",
                             str(tmp_path / out), "--variant", "llvm_ad_mono", "--spp", "1",
                             "--quiet", "-D", "width=32", "-D", "height=18"],
                            capture_output=True, text=True, timeout=300)
@@ -262,7 +263,7 @@ def closed_port():
 ])
 def test12_animation_bad_input_one_line_exit_2_before_rendering(args, words, tmp_path,
                                                                 monkeypatch, capsys):
-    from mitsdf import render
+    from mitsdf.frames import render
 
     def no_render(*_):
         raise AssertionError("a frame was rendered")

@@ -10,7 +10,7 @@ import pytest
 
 
 import mitsdf
-from mitsdf import cli
+from mitsdf.app import cli
 
 ray = pytest.importorskip("ray")
 # One pytest-xdist worker runs them all: two local Ray clusters at once compete for ports and
@@ -115,7 +115,7 @@ def test05_cluster_address_joins_a_running_cluster(cluster, scene, tmp_path):
     import subprocess
     import sys
     address = cluster.get_runtime_context().gcs_address
-    r = subprocess.run([sys.executable, "-m", "mitsdf.cli", "render", scene, "-o",
+    r = subprocess.run([sys.executable, "-m", "mitsdf.app.cli", "render", scene, "-o",
                         str(tmp_path / "c_%02d.exr"), "--frames", "0:0.4:0.2", "--spp", "4",
                         "--quiet", "--cluster", address, "-D", "beta=0.05 + 0.3*t",
                         "-D", "x=0.25*frame - 0.6"],
@@ -160,7 +160,7 @@ def test07_a_lost_node_is_reported_with_what_is_on_disk_and_the_resume_command(s
     argv = ["render", scene, "-o", str(tmp_path / "l_%02d.png"), "--frames", "0:1.6:0.2",
             "--workers", "2", "--spp", "32768", "-D", "x=0.25*frame - 0.6"]
     start = time.monotonic()
-    run = subprocess.Popen([sys.executable, "-m", "mitsdf.cli"] + argv, text=True,
+    run = subprocess.Popen([sys.executable, "-m", "mitsdf.app.cli"] + argv, text=True,
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
     try:
         frames = lambda: sorted(f for f in os.listdir(tmp_path) if f.startswith("l_"))  # noqa
@@ -192,7 +192,7 @@ def test07_a_lost_node_is_reported_with_what_is_on_disk_and_the_resume_command(s
             im.load()
             assert im.size == (16, 16)
     command = shlex.split(m[6])
-    assert command[:3] == [sys.executable, "-m", "mitsdf.cli"]
+    assert command[:3] == [sys.executable, "-m", "mitsdf.app.cli"]
     assert command[3:] == argv + ["--resume"]
     done = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert done.returncode == 0, done.stderr
@@ -206,7 +206,7 @@ def test08_bake_on_the_workers(cluster, scene, tmp_path):
     task), bit for bit the serial baked frames; a frame whose radius changes is baked again
     (the mesh has no radius to edit), and the baked frames are not the SDF ones."""
     import functools
-    from mitsdf.scene_file import load_scene
+    from mitsdf.frames.scene_file import load_scene
     bake = functools.partial(load_scene, bake=0.1)
     times, defines = [0.0, 1.0], {"radius": "0.6 + 0.2*t"}
     serial, dist = str(tmp_path / "s_%02d.exr"), str(tmp_path / "d_%02d.exr")

@@ -30,7 +30,7 @@ from hypothesis import given, settings, strategies as st
 
 from mitsdf_studies import image_derivatives
 import mitsdf
-import mitsdf.primitives
+import mitsdf.shapes.primitives
 
 RES = 32
 SPP = {"sdf_phong": 32, "sdf_path": 96}   # sdf_path's first bounce is noisier
@@ -47,7 +47,7 @@ GREY = {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.5}}
 
 def _user_box(q, half, rounding):
     """A user's distance: a box's exact distance less a rounding radius."""
-    return mitsdf.primitives.box(q, half) - rounding
+    return mitsdf.shapes.primitives.box(q, half) - rounding
 
 
 mitsdf.register_sdf("test_combined_user_box", _user_box,

@@ -1,4 +1,4 @@
-"""Unions of many children as data (mitsdf.composite_tree): the value against a float64 left
+"""Unions of many children as data (mitsdf.shapes.composite_tree): the value against a float64 left
 fold of the smooth minimum in document order (adversarial orders included) and against the
 unrolled float32 fold; images against the unrolled fold and the same children as separate
 shapes; the kernel's size independent of the number of children; a child's derivative
@@ -12,7 +12,8 @@ import pytest
 
 import mitsdf
 from hit_derivatives import dt_ad_and_fd
-from mitsdf import composite_tree, kernel_data
+from mitsdf.platform import kernel_data
+from mitsdf.shapes import composite_tree
 
 T = mi.ScalarTransform4f
 

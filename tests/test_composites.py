@@ -1,4 +1,4 @@
-"""Composites (sdf_union, sdf_intersection, sdf_difference; mitsdf.composite): hits against
+"""Composites (sdf_union, sdf_intersection, sdf_difference; mitsdf.shapes.composite): hits against
 float64 fields of the same trees (tests/sdf64.py: children converted to the parent's units by
 their Lipschitz factor and smallest scale, Quilez's quadratic smooth minimum), nested and
 smooth composites, register_sdf children, a repeated composite wider than its cell; the
@@ -12,9 +12,10 @@ import pytest
 
 import mitsdf
 from hit_derivatives import dt_ad_and_fd
-from mitsdf import kernel_data, query
-from mitsdf.dispatch import SceneCalls
-from mitsdf.shape_table import ShapeTable
+from mitsdf.platform import kernel_data
+from mitsdf.shapes.shape_table import ShapeTable
+from mitsdf.trace import query
+from mitsdf.trace.dispatch import SceneCalls
 from mitsdf_studies import reference as ref
 from mitsdf_studies.rays import to_mi_ray
 import sdf64
@@ -110,13 +111,13 @@ def test01_hits_where_the_float64_field_is_crossed(name):
 
 
 def test02_a_register_sdf_child():
-    from mitsdf.primitives import safe_norm
+    from mitsdf.shapes.primitives import safe_norm
 
     def rod(q, half, radius):
         x = dr.clip(q.y, -half, half)
         return safe_norm(mi.Vector3f(q.x, q.y - x, q.z)) - radius
     name = "test_composite_rod"
-    if name not in mitsdf.user_sdf.registered():
+    if name not in mitsdf.shapes.user_sdf.registered():
         mitsdf.register_sdf(name, rod, params={"half": 0.5, "radius": 0.15},
                             bounds=lambda v: ([-v["radius"], -v["half"] - v["radius"],
                                                -v["radius"]], [v["radius"], v["half"] + v["radius"],

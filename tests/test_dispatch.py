@@ -1,4 +1,4 @@
-"""mitsdf.dispatch: the scene's BSDFs and emitters looked up from its own tables give what
+"""mitsdf.trace.dispatch: the scene's BSDFs and emitters looked up from its own tables give what
 Mitsuba's calls give (``si.bsdf()``, ``si.emitter(scene)``, ``mi.DirectionSample3f``), and a
 render traces no BSDF of another scene."""
 
@@ -8,7 +8,8 @@ import pytest
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import dispatch, kernel_data
+from mitsdf.platform import kernel_data
+from mitsdf.trace import dispatch
 
 T = mi.ScalarTransform4f
 

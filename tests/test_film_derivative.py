@@ -1,4 +1,4 @@
-"""mitsdf.film_derivative against forward AD through Mitsuba's own ImageBlock.put and film
+"""mitsdf.diff.film_derivative against forward AD through Mitsuba's own ImageBlock.put and film
 development: samples at attached film positions with attached values, for the filters the
 warp accepts, with and without alpha, a film border and a crop offset."""
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from mitsuba.ad.integrators.common import ADIntegrator
 
-from mitsdf import film_derivative
+from mitsdf.diff import film_derivative
 
 
 def _film(rfilter, pixel_format, border, crop):

@@ -9,7 +9,7 @@ import pytest
 import drjit as dr
 import mitsuba as mi
 
-from mitsdf import query
+from mitsdf.trace import query
 
 T = mi.ScalarTransform4f
 
@@ -38,7 +38,7 @@ SHAPES = {
                          "bsdf": {"type": "diffuse", "reflectance": _rgb([0.2, 0.7, 0.3])}},
               "floor": {"type": "sdf_plane", "offset": -1.0,
                         "bsdf": {"type": "phong", "diffuse_reflectance": _rgb([0.5, 0.5, 0.5])}}},
-    # An emitter on a native shape: the emitter tables of mitsdf.dispatch.
+    # An emitter on a native shape: the emitter tables of mitsdf.trace.dispatch.
     "area light": {"ball": {"type": "sdf_sphere", "radius": 0.8},
                    "lamp": {"type": "rectangle",
                             "emitter": {"type": "area", "radiance": _rgb([3, 3, 3])},

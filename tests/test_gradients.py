@@ -3,7 +3,7 @@ of its sphere ported to sdf_sphere, ray-level and per-pixel finite differences, 
 reverse mode, and an Adam step.
 
 The march is detached; a hit is attached by implicit differentiation
-(``mitsdf.shape_trace.attach_hit``). Silhouettes are not differentiated (issue 9 section 3):
+(``mitsdf.trace.shape_trace.attach_hit``). Silhouettes are not differentiated (issue 9 section 3):
 per-pixel checks keep the pixels whose finite differences are steady under halving the step,
 which a moving silhouette's are not (they grow as 1/h).
 """
@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import mitsdf
-from mitsdf import kernel_data, query
+from mitsdf.platform import kernel_data
+from mitsdf.trace import query
 
 T = mi.ScalarTransform4f
 

@@ -1,5 +1,5 @@
 """Every hit is a crossing (issue 26, item 4): no reported hit lies where the float64 field is
-farther from 0 than the tracer's hit tolerance, epsilon t (``mitsdf.tracer``: a hit is an
+farther from 0 than the tracer's hit tolerance, epsilon t (``mitsdf.trace.tracer``: a hit is an
 evaluated iterate inside a bracket r(a) >= 0 > r(b) no longer than a few tolerances, polished
 by Newton steps). Checked on the seed's rippled floor (sdf_plane, alpha 6, beta 0.25, all
 axes) seen 0.5 to 10 degrees below the horizon from heights 0.5 to 2, and on an infinite

@@ -39,7 +39,7 @@ def test01_non_editable_install_renders_from_elsewhere(tmp_path):
          "--target", str(target), str(source)], cwd=tmp_path)
     init, plugins = run(["-c", PROBE], cwd=work, pythonpath=str(target))
     assert init.startswith(str(target)) and plugins.startswith(str(target))
-    run(["-m", "mitsdf.cli", "render", SCENE, "-o", "out.png", "--spp", "1", "--quiet",
+    run(["-m", "mitsdf.app.cli", "render", SCENE, "-o", "out.png", "--spp", "1", "--quiet",
          "-D", "width=32", "-D", "height=24"], cwd=work, pythonpath=str(target))
     assert (work / "out.png").stat().st_size > 0
 

@@ -147,7 +147,7 @@ def test08_bad_integrator_parameters(extra, param):
 
 
 def test_quality_presets_are_tracer_settings():
-    from mitsdf.tracer import PRESETS, TracerSettings
+    from mitsdf.trace.tracer import PRESETS, TracerSettings
     for name in ("draft", "preview", "final"):
         for kind in ("sdf_phong", "sdf_path"):
             integ = mi.load_dict({"type": kind, "quality": name})

@@ -1,6 +1,6 @@
 """Never silent about an integrator that cannot see SDF shapes (issue 19): ``mitsdf render``
 refuses such a scene, naming the integrator and the shapes; from Python, ``mi.render`` warns
-once per scene (``mitsdf.integrator_check``). Also what an ``aov`` integrator around a mitsdf
+once per scene (``mitsdf.trace.integrator_check``). Also what an ``aov`` integrator around a mitsdf
 integrator does: its nested image is right, its own channels miss the SDF shapes."""
 
 import mitsuba as mi
@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import mitsdf
-from mitsdf import cli, integrator_check
+from mitsdf.app import cli
+from mitsdf.trace import integrator_check
 
 T = mi.ScalarTransform4f
 
@@ -109,7 +110,7 @@ def test05_cli_renders_native_scenes_under_path(tmp_path):
 def test06_the_hook_is_installed_once_and_keeps_mitsubas_signature():
     assert getattr(mi.render, "_mitsdf_checked", False)
     before = mi.render
-    mitsdf.integrator_check.install()
+    mitsdf.trace.integrator_check.install()
     assert mi.render is before
     assert mi.render.__wrapped__.__name__ == "render"
     assert integrator_check.blind_part(mi.load_dict({"type": "sdf_phong"})) is None

@@ -9,7 +9,7 @@ import mitsuba as mi
 import pytest
 
 import mitsdf
-from mitsdf.props import ParameterError
+from mitsdf.platform.props import ParameterError
 
 RAY = mi.Ray3f(mi.Point3f(0, 0, -5), mi.Vector3f(0, 0, 1))
 
@@ -122,7 +122,7 @@ def test04_loading_the_same_scene_again_compiles_nothing():
 
 
 def test05_instanced_sdf_shape_is_warned_about_by_the_query(monkeypatch):
-    from mitsdf import query
+    from mitsdf.trace import query
     monkeypatch.setattr(query, "_warned", set())    # ids of deleted scenes are reused
     logged = []
     monkeypatch.setattr(query.mi, "Log", lambda level, text: logged.append(text))

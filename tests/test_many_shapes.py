@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import mitsdf
-from mitsdf import dispatch, query
+from mitsdf.trace import dispatch, query
 from mitsdf_studies.reference import box_t, rays_at, sphere_clear, sphere_t
 from mitsdf_studies.rays import to_mi_ray
 
@@ -130,12 +130,12 @@ def test03_kernel_size_does_not_depend_on_the_count_within_a_dispatch_regime(per
     history = dr.flag(dr.JitFlag.KernelHistory)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
-        # Within each regime of mitsdf.dispatch (a dr.switch over the scene's BSDFs up to
+        # Within each regime of mitsdf.trace.dispatch (a dr.switch over the scene's BSDFs up to
         # SWITCH_MAX of them, Mitsuba's calls above): each shape has a BSDF of its own here.
         counts = (dispatch.SWITCH_MAX // 2, dispatch.SWITCH_MAX, dispatch.SWITCH_MAX + 8,
                   3 * dispatch.SWITCH_MAX)
         sizes = [main_kernels(grid_render(n))[0]["operation_count"] for n in counts]
-        # Edits compile nothing (after the second render: see mitsdf.shape_table).
+        # Edits compile nothing (after the second render: see mitsdf.shapes.shape_table).
         scene = grid_render(16)
         main_kernels(scene)
         warm = main_kernels(scene)

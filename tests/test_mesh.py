@@ -14,7 +14,7 @@ import mitsuba as mi
 
 import mitsdf
 import mitsdf.mesh
-from mitsdf import cli
+from mitsdf.app import cli
 
 
 def scene(body):

@@ -1,4 +1,4 @@
-"""Modifiers on every SDF shape (mitsdf.modifiers): hits against float64 fields written out in
+"""Modifiers on every SDF shape (mitsdf.shapes.modifiers): hits against float64 fields written out in
 tests/sdf64.py (repetition with copies wider than their cell, limited and infinite, elongate,
 twist, bend, round, onion, on primitives and a register_sdf shape), the Lipschitz factor of
 twist and bend (no step crosses the surface), bounds, kernels (a modifier at its default adds
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import mitsdf
-from mitsdf import kernel_data
+from mitsdf.platform import kernel_data
 from hit_derivatives import dt_ad_and_fd
 from mitsdf_studies import reference as ref
 import sdf64
@@ -88,13 +88,13 @@ def test01_hits_where_the_float64_field_is_crossed(name):
 
 
 def test02_a_register_sdf_shape_takes_the_modifiers():
-    from mitsdf.primitives import safe_norm
+    from mitsdf.shapes.primitives import safe_norm
 
     def pill(q, half, radius):      # a segment along x, thickened: a user's capsule
         x = dr.clip(q.x, -half, half)
         return safe_norm(mi.Vector3f(q.x - x, q.y, q.z)) - radius
     name = "test_modifiers_pill"
-    if name not in mitsdf.user_sdf.registered():
+    if name not in mitsdf.shapes.user_sdf.registered():
         mitsdf.register_sdf(name, pill, params={"half": 0.4, "radius": 0.15},
                             bounds=lambda v: ([-v["half"] - v["radius"], -v["radius"],
                                                -v["radius"]], [v["half"] + v["radius"],

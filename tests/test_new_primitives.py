@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import mitsdf
-from mitsdf import kernel_data
+from mitsdf.platform import kernel_data
 from mitsdf_studies import reference as ref
 from mitsdf_studies.rays import mitsdf_hits
 import sdf64

@@ -97,7 +97,7 @@ def test01b_onion_at_zero():
     """``onion`` 0 is a shell of no thickness, which no ray crosses: the image jumps from
     the empty shell to the solid's outline as the thickness leaves 0, so there is no
     derivative there. An edit to 0 is accepted, and a reverse-mode gradient there is 0 (the
-    parameter leaves the kernel at 0: ``mitsdf.modifiers``), finite for an optimiser. (Not
+    parameter leaves the kernel at 0: ``mitsdf.shapes.modifiers``), finite for an optimiser. (Not
     checked: what the image shows then; measured, 5% below the background, a few rays
     stopping at the shell's zero.)"""
     scene = _scene(dict(_sphere(0.0), onion=0.05))

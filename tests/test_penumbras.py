@@ -1,4 +1,4 @@
-"""The undistorted sphere's closed-form soft shadow (``mitsdf.penumbras``) against the minimum
+"""The undistorted sphere's closed-form soft shadow (``mitsdf.trace.penumbras``) against the minimum
 of the penumbra term k h(t) / t found by NumPy in float64 along each ray (a dense grid, then a
 golden-section search around its best point), h the float64 distance to the sphere.
 
@@ -66,7 +66,7 @@ def mitsdf_factor(scene, o, d, maxt, k=K, **settings):
                          ids=["r0.7", "r0.05", "r0.05-from-afar"])
 def test01_closed_form_penumbra_is_the_exact_minimum(rng, r, k):
     """The last case: origins 17 from a sphere of radius 0.05 (the float32 terms of the
-    closed form cancel there unless written as ``mitsdf.penumbras`` writes them)."""
+    closed form cancel there unless written as ``mitsdf.trace.penumbras`` writes them)."""
     scene = mi.load_dict({"type": "scene", "s": {"type": "sdf_sphere", "radius": r,
                                                  "center": CENTER.tolist()}})
     assert scene.shapes()[0].record.penumbra is not None

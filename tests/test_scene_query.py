@@ -7,7 +7,7 @@ import drjit as dr
 import mitsuba as mi
 
 import mitsdf
-from mitsdf.kernel_data import from_numpy
+from mitsdf.platform.kernel_data import from_numpy
 from mitsdf_studies import reference as ref
 from mitsdf_studies.rays import mitsuba_hits, to_mi_ray
 

@@ -14,7 +14,7 @@ import pytest
 
 from mitsdf_studies import image_derivatives
 import mitsdf
-from mitsdf import grid
+from mitsdf.shapes import grid
 
 T = mi.ScalarTransform4f
 
@@ -323,7 +323,7 @@ def test08_broad_phase_and_edits(per_shape):
         scene = mi.load_dict(dict({"type": "scene"}, **shapes))
         out[on] = hits(scene, ray)
         if on:
-            from mitsdf import query
+            from mitsdf.trace import query
             assert query.broad_phase(mitsdf.sdf_shapes(scene)) is not None
     assert (out[True][0] == out[False][0]).all()
     v = out[True][0]

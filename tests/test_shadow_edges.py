@@ -1,4 +1,4 @@
-"""Shadow edges cast by SDF shapes: ``sdf_path`` with ``warp`` (``mitsdf.warp.first_bounce_terms``).
+"""Shadow edges cast by SDF shapes: ``sdf_path`` with ``warp`` (``mitsdf.diff.warp.first_bounce_terms``).
 
 An sdf_sphere (radius 0.5, 0.3 above a native floor) lit by a small spherical area light (a
 native sphere, radius 0.15) casts a shadow onto the floor (a native rectangle); the camera

@@ -1,5 +1,5 @@
 """Silhouette derivatives of primary rays: ``sdf_path`` and ``sdf_phong`` with ``warp``
-(``mitsdf.warp``).
+(``mitsdf.diff.warp``).
 
 A flat-looking scene: a grey diffuse sdf_sphere lit only by a constant environment (sdf_path)
 or an ambient term (sdf_phong), the environment also the background (sphere ~0.3, background
@@ -15,7 +15,7 @@ import pytest
 
 from mitsdf_studies import image_derivatives
 import mitsdf
-import mitsdf.primitives
+import mitsdf.shapes.primitives
 from mitsdf_studies.image_derivatives import FD_SPP, RES, SEED, SPP, WEIGHTS
 
 T = mi.ScalarTransform4f
@@ -147,7 +147,7 @@ def test04_warp_on_a_lit_sphere(integrator):
 
 def rounded_box(q, half, rounding):
     """A user's distance: a box's exact distance less a rounding radius."""
-    return mitsdf.primitives.box(q, half) - rounding
+    return mitsdf.shapes.primitives.box(q, half) - rounding
 
 
 mitsdf.register_sdf("test_silhouette_rounded_box", rounded_box,

@@ -1,7 +1,7 @@
 """mitsdf.register_sdf: a user's distance function as a shape (hits against a float64
 reference of the same function, alone and under to_world; interior derivatives of its
 parameters; XML, traversal, broad phase, variants), each guard, and the shapes shipped on it
-(mitsdf.fractals: the Menger sponge against a float64 union of its cubes, the Mandelbulb
+(mitsdf.shapes.fractals: the Menger sponge against a float64 union of its cubes, the Mandelbulb
 rendered). A composite (issue 13) does not exist yet: not tested here."""
 
 import json
@@ -16,8 +16,9 @@ import pytest
 
 import mitsdf
 from hit_derivatives import dt_ad_and_fd
-from mitsdf import kernel_data, query
-from mitsdf.shape_table import ShapeTable
+from mitsdf.platform import kernel_data
+from mitsdf.shapes.shape_table import ShapeTable
+from mitsdf.trace import query
 from mitsdf_studies import reference as ref
 from mitsdf_studies.rays import mitsdf_hits
 
@@ -202,7 +203,7 @@ def test05_each_guard_refuses_naming_the_function(case, fn, kw, message):
         mitsdf.register_sdf(name, fn, **args)
     text = str(e.value)
     assert fn.__name__ in text and name in text and message in text, text
-    assert name not in mitsdf.user_sdf.registered()
+    assert name not in mitsdf.shapes.user_sdf.registered()
     with pytest.raises(Exception):      # nothing registered
         mi.load_dict({"type": name})
 
@@ -348,7 +349,7 @@ def test10_mandelbulb_renders_without_nan():
 def test11_shipped_shapes_docstrings_are_their_reference(name):
     import docutils.core
     import io
-    from mitsdf import fractals
+    from mitsdf.shapes import fractals
     doc = {"sdf_menger": fractals.MENGER_DOC, "sdf_mandelbulb": fractals.MANDELBULB_DOC,
            "sdf_gyroid": fractals.GYROID_DOC}[name]
     warnings = io.StringIO()
@@ -392,7 +393,7 @@ def test12_a_nan_gradient_inside_the_solid_is_refused_saying_where_and_why():
     assert "distance is from -0.299 to -0.1 " in text, text
     assert "strictly inside the solid" in text and "warp" in text, text
     assert "dr.norm" in text and "divides by 0" in text and "safe_norm" in text, text
-    assert "test_user_nan_rounded" not in mitsdf.user_sdf.registered()
+    assert "test_user_nan_rounded" not in mitsdf.shapes.user_sdf.registered()
 
 
 def test13_a_nan_gradient_at_the_surface_is_refused_as_such():

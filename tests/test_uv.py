@@ -1,4 +1,4 @@
-"""uv on SDF hits (issue 8, section 3): each primitive's parameterisation (mitsdf.parameterisations)
+"""uv on SDF hits (issue 8, section 3): each primitive's parameterisation (mitsdf.shapes.parameterisations)
 fills si.uv, si.dp_du and si.dp_dv. sdf_sphere and sdf_box agree with Mitsuba's ``sphere`` and
 ``cube``; on every primitive, dp_du and dp_dv are the derivatives of the parameterisation
 (finite differences) and uv lies where documented; and a checkerboard bitmap renders on
@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import mitsdf
-from mitsdf import kernel_data, shape_trace
+from mitsdf.platform import kernel_data
 from mitsdf.plugins.sdf_sphere import SDFSphere
+from mitsdf.trace import shape_trace
 from mitsdf_studies.rays import to_mi_ray
 from montecarlo import assert_equal_within_noise, compare, renders, T_MAX
 

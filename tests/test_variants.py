@@ -224,7 +224,7 @@ def test06_unsupported_variants_are_refused_in_one_line():
                        cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode != 0
     last = r.stderr.strip().splitlines()[-1]
-    assert last.startswith("mitsdf.llvm.UnsupportedVariant: mitsdf: Mitsuba variant "
+    assert last.startswith("mitsdf.platform.llvm.UnsupportedVariant: mitsdf: Mitsuba variant "
                            "'scalar_rgb' is not supported"), r.stderr
     assert "llvm_ad_rgb, llvm_ad_spectral, llvm_ad_mono" in last
     assert "TypeError" not in r.stderr

@@ -1,5 +1,5 @@
 """``warp_grid``: the primary rays' warp field at the nodes of a film grid, interpolated
-(``mitsdf.warp._grid_warp``), on the warp study's workload (a flat-shaded distorted sphere,
+(``mitsdf.diff.warp._grid_warp``), on the warp study's workload (a flat-shaded distorted sphere,
 48x48, 16 spp, d/d distort_beta of a weighted image sum; ``mitsdf_studies.warp_trade``).
 
 Its bias is O(g) against the per-sample field (warp_grid 0) of the same samples: the

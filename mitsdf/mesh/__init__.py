@@ -1,14 +1,15 @@
-"""mitsdf.mesh: SDF shapes out as triangle meshes (issue 27, its first two parts).
+"""mitsdf.mesh: SDFs as data, out and in: triangle meshes, the bake, grids.
 
 This room holds the mesher (``mitsdf.mesh.extract``: the world field of a scene's SDF shapes
 evaluated with Dr.Jit near the surface only, marching cubes, vertices moved onto the zero set),
 the mesh writers (``mitsdf.mesh.files``: binary PLY with per-vertex normals and uv, OBJ, binary
 STL, written atomically) and the bake (``mitsdf.mesh.bake``: a scene whose SDF shapes are
-meshes, for Mitsuba's own integrators). ``mitsdf mesh`` and ``mitsdf render --bake``
-(mitsdf/cli.py) are the command-line faces.
+meshes, for Mitsuba's own integrators), and grids in (``mitsdf.mesh.grids``: grids from
+meshes and shapes, redistancing, resampling, the reconstruction's regularisers). ``mitsdf mesh`` and ``mitsdf render --bake``
+(mitsdf/app/cli.py) are the command-line faces.
 
-It may import mitsdf's shape layer (``mitsdf.shape_record``, ``mitsdf.query``) but nothing
-from ``plugins/`` nor the integrators: a shape is meshed from its ``ShapeRecord`` alone.
+Imports: the rooms below (``platform``, ``shapes``, ``trace``), never the plugins nor the
+integrators: a shape is meshed from its ``ShapeRecord`` alone.
 
     import mitsuba as mi; mi.set_variant("llvm_ad_rgb"); import mitsdf, mitsdf.mesh
     v, f = mitsdf.mesh.mesh(mi.load_file("scene.xml"), step=0.01)

@@ -31,7 +31,7 @@ import mitsuba as mi
 import numpy as np
 
 from mitsdf.mesh.extract import mesh as extract_mesh, uv as extract_uv
-from mitsdf.shape_record import is_sdf_shape
+from mitsdf.shapes.shape_record import is_sdf_shape
 
 
 def _name(shape):
@@ -76,7 +76,7 @@ def bake(scene, step, box=None):
     if not (isinstance(step, (int, float)) and not isinstance(step, bool)
             and math.isfinite(step) and step > 0):
         raise ValueError(f"mitsdf.bake: step must be a finite number > 0 (got {step!r})")
-    from mitsdf.query import sdf_shapes
+    from mitsdf.trace.query import sdf_shapes
     sdf = sdf_shapes(scene)
     if box is None:
         unbounded = [s for s in sdf if _unbounded(s)]

@@ -52,7 +52,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf.shape_record import is_sdf_shape
+from mitsdf.shapes.shape_record import is_sdf_shape
 
 BLOCK = 8                    # cells per block edge
 BATCH = 1 << 21              # points per Dr.Jit evaluation
@@ -156,7 +156,7 @@ class Field:
     def uv(self, points):
         """The parameterisation's uv (float64 (N, 2)) at ``points`` on the surface: that of
         the shape whose field is the smallest there (its record's uv at the centred local
-        point, as ``mitsdf.shape_trace.surface_uv`` at a hit; a composite's is its nearest
+        point, as ``mitsdf.trace.shape_trace.surface_uv`` at a hit; a composite's is its nearest
         child's); (0, 0) where that shape has none. None where no shape has one."""
         if not self.has_uv():
             return None
@@ -200,7 +200,7 @@ class Field:
 
 def _select(shape_or_scene, shape_id):
     if isinstance(shape_or_scene, mi.Scene):
-        from mitsdf.query import sdf_shapes
+        from mitsdf.trace.query import sdf_shapes
         shapes = sdf_shapes(shape_or_scene)
         if not shapes:
             raise ValueError("the scene has no SDF shape to mesh")

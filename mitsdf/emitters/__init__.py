@@ -1,0 +1,1 @@
+"""The procedural skies the emitter plugins evaluate (``sky``). Imports: ``mitsdf.platform``."""
