@@ -409,8 +409,12 @@ def test13_a_nan_gradient_at_the_surface_is_refused_as_such():
 
 def test14_a_norm_sphere_is_accepted_its_centre_met_by_no_ray():
     """dr.norm(q) - r: NaN gradient at the centre only, a point no sample or ray meets. Its
-    warp derivative is finite and that of sdf_sphere (safe_norm, and a closed-form hit:
-    measured 0.12% apart at 16^2, 2 spp)."""
+    warp derivative is finite and that of sdf_sphere (safe_norm, a closed-form hit and a uv
+    frame) in expectation: at 16^2, 64 spp, seeds 0-2, 0.13%, 0.28% and 0.13% apart. Not at
+    2 spp: there the same random numbers give the two shapes different bounce directions
+    (the BSDF samples in the shading frame, which follows sdf_sphere's uv and not the user
+    sphere's), and the estimates differ by sample noise, up to 1.1% over seeds 0-5 before
+    0119e01 and up to 2.1% after."""
     mitsdf.register_sdf("test_user_norm_sphere", norm_sphere, params={"r": 0.5}, bounds=BOX,
                         replace=True)
     grads = []
@@ -427,6 +431,6 @@ def test14_a_norm_sphere_is_accepted_its_centre_met_by_no_ray():
         key = "s.r" if kind != "sdf_sphere" else "s.radius"
         dr.enable_grad(params[key])
         params.update()
-        dr.backward(dr.mean(mi.render(scene, params, spp=2, seed=0), axis=None))
+        dr.backward(dr.mean(mi.render(scene, params, spp=64, seed=0), axis=None))
         grads.append(float(dr.grad(params[key])[0]))
     assert np.isfinite(grads).all() and grads[0] == pytest.approx(grads[1], rel=1e-2), grads
