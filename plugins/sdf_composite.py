@@ -22,7 +22,11 @@ its Lipschitz factor and its transform's smallest scale (``mitsdf.shapes.composi
 is a safe 1-Lipschitz bound. Bounds: a union's box is the union of its children's, an
 intersection's their overlap, a difference's its first child's, padded by k / 4. A composite
 is one shape: its children are not rendered on their own, and it joins the broad phase as any
-shape (composites of the same structure are one family).
+shape (composites of the same structure are one family). A union of 64 children or more is
+traced as data (``mitsdf.shapes.composite_tree``): the kernel does not grow with the number of
+children, a hierarchy over their boxes skips those that cannot change the value (exactly: the
+fold stays the left fold in document order, so list many children in a spatially coherent
+order), and children sharing a BSDF (``<ref>``) call it once.
 
 Materials and uv: with a nested ``bsdf`` the composite has that material everywhere. Without,
 each hit takes the BSDF of the child whose own surface is nearest the hit point (smallest
@@ -59,6 +63,7 @@ import weakref
 import drjit as dr
 import mitsuba as mi
 
+from mitsdf.platform import kernel_data
 from mitsdf.platform.props import fail
 from mitsdf.plugins.sdf_shape import SDFShape
 from mitsdf.shapes import composite_tree
@@ -82,16 +87,28 @@ class NearestChildBSDF(mi.BSDF):
             flags |= int(b.flags())
         self.m_flags = flags
         self.m_components = [flags]
+        # Leaves sharing one BSDF (a <ref>, many children of one colour) call it once: the
+        # kernel traces each distinct BSDF, not each child's.
+        ids = kernel_data.registry_ids(mi.BSDFPtr, self.leaves) if self.leaves else []
+        first = {}
+        for i, key in enumerate(ids):
+            first.setdefault(key, i)
+        self.distinct = [self.leaves[i] for i in first.values()]
+        slot = {key: s for s, key in enumerate(first)}
+        self.slots = None if len(self.distinct) == len(self.leaves) else [slot[k] for k in ids]
 
     def _leaf(self, si, active):
         record = self.owner().record
         v = record.values
         q = v["to_local"] @ mi.Point3f(dr.detach(si.p)) - v["center"]
-        return dr.select(active, record.material(mi.Vector3f(q), record.params), 0)
+        leaf = dr.select(active, record.material(mi.Vector3f(q), record.params), 0)
+        if self.slots is None:
+            return leaf
+        return kernel_data.gather(mi.UInt32, self.slots, leaf, active)
 
     def _call(self, name, args, active):
         active = mi.Bool(active)
-        targets = [getattr(b, name) for b in self.leaves]
+        targets = [getattr(b, name) for b in self.distinct]
         return _dispatch(targets, self._leaf(args[1] if name not in (
             "eval_diffuse_reflectance", "eval_null_transmission") else args[0], active),
             args, active)
@@ -118,7 +135,7 @@ class NearestChildBSDF(mi.BSDF):
         pass    # the leaves are traversed under the children's keys
 
     def to_string(self):
-        return f"NearestChildBSDF[{len(self.leaves)} leaves]"
+        return f"NearestChildBSDF[{len(self.leaves)} leaves, {len(self.distinct)} BSDFs]"
 
 
 class SDFComposite(SDFShape):

@@ -37,6 +37,11 @@ child's params, ``center``, ``to_local``, ``to_world`` and ``unit``, named ``c{i
 flat, so that a family (``mitsdf.shapes.shape_table``) stacks composites of one structure like any
 other shapes, and ``shape_record.attached`` re-attaches them through the children's records.
 
+**Many children.** From ``composite_tree.WIDE_MIN`` (64) box-bounded children on, a union is
+traced as data instead (``mitsdf.shapes.composite_tree``: children of one kind gathered by index, a
+hierarchy over their boxes skipping those that cannot change the value, exactly); below it
+the unrolled fold here, which is faster per frame (``docs/bench/metaballs.md``).
+
 **Materials.** ``material(q, P)`` is the index, among the composite's material leaves, of the
 child whose own surface is nearest q (smallest |v_i|): a child is a leaf unless it is a
 composite without a BSDF of its own, whose leaves it contributes (its own nearest child

@@ -39,8 +39,8 @@ as a chain of children a little less than k apart in document order carries the 
 to m, shrinking but never vanishing.
 
 A window made exact by a certificate. Walking from acc = +inf skips nothing until acc is
-small, so the walk first takes an upper bound U of m (the value of the child at the end of a
-greedy descent of the tree) and folds only the children below T = U + b k (b in ``BANDS``),
+small, so the walk first takes an upper bound U of m (the smallest value over the subtree of
+at most ``BUCKET`` children that a greedy descent of the tree reaches) and folds only the children below T = U + b k (b in ``BANDS``),
 skipping subtrees whose bound is >= min(T, hi + k): hi is the fold of the visited children.
 Beside hi it carries lo, a lower bound of the full fold: a run of unvisited children (each
 >= T) takes any acc to at least min(acc, T - k) (the fold of anything with values >= T never
@@ -93,6 +93,7 @@ from mitsdf.shapes.hierarchy import NO_SHAPE, node_boxes, split, threaded, threa
 WIDE_MIN = 64          # from this many children on, a union is traced as data (metaballs.md)
 TOL = 1e-5             # the float32 margin of a skip (see the module docstring)
 SLOTS = 8              # children a gradient follows per point (module docstring)
+BUCKET = 8             # children of the subtree that gives the walks' start U
 BANDS = (4.0, 16.0)    # the smooth walks' windows, in units of k (measured)
 _uids = itertools.count()
 
@@ -288,9 +289,10 @@ class TreeCore:
                              met_node, visit, state, dr.full(mi.Bool, True, width) & active,
                              lambda s: dr.full(mi.Bool, True, width), "mitsdf.shapes.composite_tree")
 
-    def _descent(self, x, tree):
-        """The child at the end of a greedy descent (the nearer box at each node): its value
-        is an upper bound U of the smallest, which the walks start from."""
+    def _upper(self, x, Pd, tree, absolute=False):
+        """An upper bound U of the smallest value (of |value| where ``absolute``), which the
+        walks start from: the smallest over the subtree of at most ``BUCKET`` children reached
+        by a greedy descent (the nearer box at each node)."""
         t_lo, t_hi, t_leaf, t_skip, _ = tree
         width = dr.width(x)
 
@@ -299,17 +301,31 @@ class TreeCore:
             lo, hi = dr.gather(mi.Point3f, t_lo, node), dr.gather(mi.Point3f, t_hi, node)
             return _box_distance(x, lo, hi) + 0.25 * dr.norm(x - 0.5 * (lo + hi))
 
+        def wide(node):      # a subtree of n leaves has 2 n - 1 nodes
+            return dr.gather(mi.UInt32, t_skip, node) - node > 2 * BUCKET - 1
+
         def body(node, going):
             a = node + 1
             b = dr.gather(mi.UInt32, t_skip, a, going)
             node = dr.select(going, dr.select(box(b) < box(a), b, a), node)
-            return node, dr.gather(mi.UInt32, t_leaf, node) == NO_SHAPE
+            return node, going & wide(node)
 
         node = dr.zeros(mi.UInt32, width)
-        node, _ = dr.while_loop((node, dr.gather(mi.UInt32, t_leaf, node) == NO_SHAPE),
-                                lambda node, going: going, body,
+        node, _ = dr.while_loop((node, wide(node)), lambda node, going: going, body,
                                 label="mitsdf.shapes.composite_tree.descent")
-        return dr.gather(mi.UInt32, t_leaf, node)
+
+        def visit(j, state, lanes):
+            v = self._values(x, Pd, j, lanes, False)[0]
+            return (dr.select(lanes, dr.minimum(state[0], dr.abs(v) if absolute else v),
+                              state[0]),)
+
+        t_lo, t_hi, t_leaf, t_skip, _ = tree
+        return threaded_walk((t_lo, t_hi, t_leaf, t_skip), node,
+                             dr.gather(mi.UInt32, t_skip, node), lambda *a: mi.Bool(True),
+                             visit, (dr.full(mi.Float, dr.inf, width),),
+                             dr.full(mi.Bool, True, width),
+                             lambda s: dr.full(mi.Bool, True, width),
+                             "mitsdf.shapes.composite_tree.bucket")[0]
 
     def _values(self, x, P, k_index, lanes, with_gradient):
         """The visited child's value (and its gradient in x) on ``lanes``."""
@@ -344,8 +360,7 @@ class TreeCore:
         k = Pd["smoothness"] if self.smooth else None
         n_w = (2 * SLOTS if weighted else 0) + (1 if k_att else 0)
         width = dr.width(x)
-        j0 = self._descent(x, tree)
-        upper = self._values(x, Pd, j0, dr.full(mi.Bool, True, width), False)[0]
+        upper = self._upper(x, Pd, tree)
         if k is None:
             acc, lo, grad, *w = self._fold(x, Pd, tree, upper, None, spatial, weighted, k_att)
         else:
@@ -447,8 +462,7 @@ class TreeCore:
         tree = self._tree()
         width = dr.width(x)
         scale = 1.0 + dr.max(dr.abs(x))
-        j0 = self._descent(x, tree)
-        upper = dr.abs(self._values(x, Pd, j0, dr.full(mi.Bool, True, width), False)[0])
+        upper = self._upper(x, Pd, tree, absolute=True)
 
         def met(lb, state):
             bound = dr.minimum(upper, state[0])

@@ -1,0 +1,242 @@
+"""Metaballs (issue 29): a smooth union (smoothness 0.04) of N spheres, traced as data with a
+hierarchy over its children (``mitsdf.shapes.composite_tree``). Frame times at 128x128 (``sdf_phong``,
+hard shadows, 1 spp; medians of interleaved runs in one process), the first frame (load,
+trace, compile, render) and the kernel's operation count, from 64 to 4096 spheres, 4096 in a
+random order, and one frame of 100,000; the threshold rows compare small composites traced
+unrolled and as data.
+
+    python -m mitsdf_studies.metaballs_bench --out docs/bench           # metaballs.md, .json
+    python -m mitsdf_studies.metaballs_bench --xml scenes/metaballs.xml  # the gallery scene
+
+The spheres fill a ball of radius 1 at a constant volume fraction (radius 0.6 N^(-1/3)), and
+are listed along a Morton curve: a smooth union is an exact left fold in document order, so
+its hierarchy is over that order, and a spatially coherent order is what lets it skip.
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import mitsuba as mi
+
+mi.set_variant("llvm_ad_rgb")
+import drjit as dr  # noqa: E402
+import numpy as np  # noqa: E402
+
+import mitsdf  # noqa: E402,F401
+from mitsdf.shapes import composite_tree  # noqa: E402
+from mitsdf_studies.timing import progress, render, timed_together  # noqa: E402
+
+T = mi.ScalarTransform4f
+K = 0.04
+
+
+def spheres(n, seed=0, order="morton"):
+    """n centres uniform in the unit ball and their radii, in Morton order (or "random")."""
+    rng = np.random.default_rng(seed)
+    c = rng.normal(size=(n, 3))
+    c *= (rng.uniform(size=(n, 1)) ** (1 / 3)) / np.linalg.norm(c, axis=1, keepdims=True)
+    r = 0.6 * n ** (-1 / 3) * rng.uniform(0.8, 1.2, n)
+    if order == "morton":
+        cells = np.clip(((c + 1) * 512).astype(np.int64), 0, 1023)
+        code = np.zeros(n, np.int64)
+        for bit in range(10):
+            for a in range(3):
+                code |= ((cells[:, a] >> bit) & 1) << (3 * bit + a)
+        keep = np.argsort(code, kind="stable")
+    else:
+        keep = rng.permutation(n)
+    return c[keep], r[keep]
+
+
+def scaled_k(n):
+    """The smoothness that keeps the blend's width in proportion to the spheres' radius (K at
+    64 spheres): the same number of children blending at a point for every N."""
+    return K * (64 / n) ** (1 / 3)
+
+
+def union(c, r, k=K, bsdf=None):
+    d = {"type": "sdf_union", "smoothness": k,
+         "bsdf": bsdf or {"type": "diffuse", "reflectance": {"type": "rgb",
+                                                            "value": [0.8, 0.35, 0.25]}}}
+    for i in range(len(r)):
+        d[f"c{i}"] = {"type": "sdf_sphere", "radius": float(r[i]), "center": c[i].tolist()}
+    return d
+
+
+def scene(shape, res=128):
+    return mi.load_dict({
+        "type": "scene",
+        "sensor": {"type": "perspective", "fov": 40,
+                   "to_world": T().look_at(origin=[0, 0.4, 3.6], target=[0, 0, 0], up=[0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": res, "height": res,
+                            "rfilter": {"type": "box"}}},
+        "light": {"type": "directional", "direction": [-0.4, -1.0, -0.6], "irradiance": 2.5},
+        "blob": shape}, parallel=False)
+
+
+def first_frame(shape, integrator):
+    """(seconds to load, seconds to the first image, the scene, the kernels' operations)."""
+    t0 = time.perf_counter()
+    s = scene(shape)
+    t1 = time.perf_counter()
+    dr.kernel_history_clear()
+    with dr.scoped_set_flag(dr.JitFlag.KernelHistory, True):
+        render(s, integrator)
+        ops = sum(h.get("operation_count", 0) for h in dr.kernel_history()
+                  if h["type"] == dr.KernelType.JIT)
+    return t1 - t0, time.perf_counter() - t1, s, ops
+
+
+def rows(counts, runs, integrator):
+    out, scenes = [], {}
+    for name, n, order, k in counts:
+        progress(f"metaballs: {name}")
+        load, first, s, ops = first_frame(union(*spheres(n, order=order), k=k), integrator)
+        scenes[name] = s
+        out.append({"case": name, "n": n, "k": k, "load_s": load, "first_frame_s": first,
+                    "operations": ops})
+    times = timed_together({name: (lambda s=s: render(s, integrator))
+                            for name, s in scenes.items()}, runs)
+    for row in out:
+        row["frame_ms"] = times[row["case"]]
+    return out
+
+
+def threshold_rows(counts, runs, integrator):
+    """Small composites unrolled against traced as data (WIDE_MIN forced either way)."""
+    out, scenes = [], {}
+    saved = composite_tree.WIDE_MIN
+    try:
+        for n in counts:
+            for mode, wide_min in (("unrolled", 10 ** 9), ("data", 1)):
+                composite_tree.WIDE_MIN = wide_min
+                progress(f"threshold: {n} {mode}")
+                load, first, s, ops = first_frame(union(*spheres(n)), integrator)
+                scenes[(n, mode)] = s
+                out.append({"n": n, "mode": mode, "first_frame_s": first, "operations": ops})
+    finally:
+        composite_tree.WIDE_MIN = saved
+    times = timed_together({key: (lambda s=s: render(s, integrator))
+                            for key, s in scenes.items()}, runs)
+    for row in out:
+        row["frame_ms"] = times[(row["n"], row["mode"])]
+    return out
+
+
+def report(main, threshold, big, argv):
+    by = {r["case"]: r for r in main}
+    lines = ["# Metaballs: a smooth union of many spheres", "",
+             "`python -m mitsdf_studies.metaballs_bench " + " ".join(argv) + "` (this machine, "
+             "2 shared cores, LLVM). A smooth union (smoothness 0.04) of N spheres in a ball of "
+             "radius 1 (radius 0.6 N^(-1/3)), 128x128, `sdf_phong` with hard shadows, 1 spp; "
+             "frame: median of interleaved runs after the first; first frame: load excluded, "
+             "trace + compile + render, where compiling is what Dr.Jit's on-disk kernel cache "
+             "does not already hold (a second run of this bench finds every kernel there); "
+             "operations: Dr.Jit's count over the first frame's kernels.", "",
+             "The rows 'k scaled' keep the smoothness in proportion to the spheres' radius "
+             "(0.04 (64 / N)^(1/3)): at a fixed smoothness 0.04 the spheres shrink below the "
+             "blend's width as N grows (radius 0.0375 at 4096), so the number of children "
+             "within the blend of a point, all of which an exact left fold must visit, grows "
+             "with N; with k scaled it stays that of 64.", "",
+             "| case | N | k | load s | first frame s | frame ms | x of 64 | kernel ops |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    base = by["64"]["frame_ms"]
+    for r in main:
+        lines.append(f"| {r['case']} | {r['n']} | {r['k']:.4g} | {r['load_s']:.2f} "
+                     f"| {r['first_frame_s']:.2f} "
+                     f"| {r['frame_ms']:.1f} | {r['frame_ms'] / base:.2f} | {r['operations']} |")
+    if big:
+        lines += ["", f"100,000 spheres (Morton order): load {big['load_s']:.1f} s, first frame "
+                  f"{big['first_frame_s']:.1f} s, second frame {big['frame_ms']:.0f} ms."]
+    lines += ["", "Threshold (`composite_tree.WIDE_MIN`): the same small composites unrolled "
+              "(one traced child each) and as data (a walk of the hierarchy).", "",
+              "| N | mode | first frame s | frame ms | kernel ops |", "|---:|---|---:|---:|---:|"]
+    for r in threshold:
+        lines.append(f"| {r['n']} | {r['mode']} | {r['first_frame_s']:.2f} | "
+                     f"{r['frame_ms']:.1f} | {r['operations']} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_xml(path, n=160, seed=7):
+    """The gallery scene: n metaballs in two colours on the stage (include/stage.xml)."""
+    c, r = spheres(n, seed)
+    c = c * [1.4, 0.8, 1.0] + [0, 0.05, 0]
+    body = []
+    for i in range(n):
+        blue = c[i, 0] + 0.3 * c[i, 1] >= 0          # two colours, split by a plane
+        body.append(f'        <shape type="sdf_sphere"><point name="center" value="'
+                    f'{c[i, 0]:.4f}, {c[i, 1]:.4f}, {c[i, 2]:.4f}"/><float name="radius" '
+                    f'value="{r[i] * 1.3:.4f}"/><ref id="m{int(blue)}"/></shape>')
+    xml = f"""<?xml version="1.0"?>
+<!-- Metaballs: a smooth union (smoothness 0.04) of {n} spheres traced as data with a hierarchy
+     over the children (mitsdf.shapes.composite_tree); written by
+     python -m mitsdf_studies.metaballs_bench --xml scenes/metaballs.xml -->
+<scene version="3.0.0">
+    <default name="width" value="480"/>
+    <default name="height" value="270"/>
+    <default name="spp" value="16"/>
+    <default name="time" value="0"/>
+    <default name="shadows" value="soft"/>
+    <default name="shadow_k" value="8"/>
+    <default name="fog_density" value="0"/>
+    <default name="look_y" value="0.2"/>
+    <include filename="include/stage.xml"/>
+    <bsdf type="phong" id="m0"><rgb name="diffuse_reflectance" value="0.8, 0.35, 0.2"/><rgb name="specular_reflectance" value="0.15"/><float name="exponent" value="60"/></bsdf>
+    <bsdf type="phong" id="m1"><rgb name="diffuse_reflectance" value="0.2, 0.45, 0.8"/><rgb name="specular_reflectance" value="0.15"/><float name="exponent" value="60"/></bsdf>
+    <shape type="sdf_union" id="metaballs">
+        <float name="smoothness" value="0.04"/>
+{chr(10).join(body)}
+    </shape>
+    <shape type="sdf_plane" id="floor">
+        <float name="offset" value="-1"/>
+        <bsdf type="phong"><rgb name="diffuse_reflectance" value="0.6"/><rgb name="specular_reflectance" value="0.05"/></bsdf>
+    </shape>
+</scene>
+"""
+    with open(path, "w") as f:
+        f.write(xml)
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", help="folder for metaballs.md and metaballs.json")
+    ap.add_argument("--xml", help="write the gallery scene here")
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--big", type=int, default=100_000, help="spheres of the one-frame row (0: none)")
+    args = ap.parse_args(argv)
+    if args.xml:
+        write_xml(args.xml)
+    if not args.out:
+        return
+    integrator = mi.load_dict({"type": "sdf_phong", "shadows": "hard"})
+    main_rows = rows([("64", 64, "morton", K), ("256", 256, "morton", K),
+                      ("1024", 1024, "morton", K), ("4096", 4096, "morton", K),
+                      ("4096, random order", 4096, "random", K)]
+                     + [(f"{n}, k scaled", n, "morton", scaled_k(n)) for n in (256, 1024, 4096)],
+                     args.runs, integrator)
+    threshold = threshold_rows([16, 32, 64, 128], args.runs, integrator)
+    write(args.out, main_rows, threshold, None, argv)     # before the long row, in case
+    if args.big:
+        progress(f"metaballs: {args.big}")
+        load, first, s, _ = first_frame(union(*spheres(args.big)), integrator)
+        t0 = time.perf_counter()
+        render(s, integrator)
+        big = {"n": args.big, "load_s": load, "first_frame_s": first,
+               "frame_ms": (time.perf_counter() - t0) * 1e3}
+        write(args.out, main_rows, threshold, big, argv)
+
+
+def write(out, main_rows, threshold, big, argv):
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "metaballs.json"), "w") as f:
+        json.dump({"rows": main_rows, "threshold": threshold, "big": big}, f, indent=1)
+    with open(os.path.join(out, "metaballs.md"), "w") as f:
+        f.write(report(main_rows, threshold, big, argv))
+
+
+if __name__ == "__main__":
+    main()
