@@ -105,6 +105,41 @@ def rows(counts, runs, integrator):
     return out
 
 
+def cause_rows(cases, runs):
+    """Why a frame costs what it does: the sphere-tracing steps per primary ray (pixel
+    centres, 128x128) and the time of one evaluation of the union's field (at the primary
+    hits moved off the surface by a random offset within 4 k: where a trace evaluates it),
+    each case a median of ``runs`` interleaved timings; frame time ~ steps x evaluation."""
+    from mitsdf.mesh import field
+    from mitsdf.trace.query import intersect_with_stats
+    out, work = [], {}
+    for name, n, k in cases:
+        progress(f"cause: {name}")
+        s = scene(union(*spheres(n), k=k))
+        sensor = s.sensors()[0]
+        res = 128
+        idx = dr.arange(mi.UInt32, res * res)
+        pos = mi.Vector2f(mi.Float(idx % res) + 0.5, mi.Float(idx // res) + 0.5) / res
+        ray, _ = sensor.sample_ray(0.0, 0.5, pos, dr.zeros(mi.Point2f))
+        si, steps = intersect_with_stats(s, ray)
+        hit = si.is_valid().numpy()
+        steps = steps.numpy().astype(np.float64)
+        p = np.stack([si.p.x.numpy(), si.p.y.numpy(), si.p.z.numpy()], axis=1)[hit]
+        rng = np.random.default_rng(1)
+        pts = np.repeat(p, max(1, 1_000_000 // max(len(p), 1)), axis=0)
+        pts = pts + rng.uniform(-4 * k, 4 * k, pts.shape)
+        f = field(s)
+        f.evaluate(pts[:1000])                           # compile
+        work[name] = lambda f=f, pts=pts: f.evaluate(pts)
+        out.append({"case": name, "n": n, "k": k, "steps_mean": float(steps.mean()),
+                    "steps_hit_mean": float(steps[hit].mean()) if hit.any() else 0.0,
+                    "points": len(pts)})
+    times = timed_together(work, runs)
+    for row in out:
+        row["eval_ns"] = times[row["case"]] * 1e6 / row["points"]
+    return out
+
+
 def threshold_rows(counts, runs, integrator):
     """Small composites unrolled against traced as data (WIDE_MIN forced either way)."""
     out, scenes = [], {}
@@ -127,6 +162,7 @@ def threshold_rows(counts, runs, integrator):
 
 
 def report(main, threshold, big, argv):
+    main, causes = main["rows"], main["causes"]
     by = {r["case"]: r for r in main}
     lines = ["# Metaballs: a smooth union of many spheres", "",
              "`python -m mitsdf_studies.metaballs_bench " + " ".join(argv) + "` (this machine, "
@@ -151,6 +187,17 @@ def report(main, threshold, big, argv):
     if big:
         lines += ["", f"100,000 spheres (Morton order): load {big['load_s']:.1f} s, first frame "
                   f"{big['first_frame_s']:.1f} s, second frame {big['frame_ms']:.0f} ms."]
+    base_c = causes[0]
+    lines += ["", "Where the time goes: sphere-tracing steps per primary ray (all rays, and "
+              "the rays that hit) and the time of one evaluation of the union's field (at "
+              "points within 4 k of the primary hits, 1M points, median of interleaved runs); "
+              "a frame costs about steps x evaluation.", "",
+              "| case | N | k | steps / ray | steps / hit ray | ns / evaluation | "
+              "steps x eval, x of 64 |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for c in causes:
+        ratio = (c["steps_mean"] * c["eval_ns"]) / (base_c["steps_mean"] * base_c["eval_ns"])
+        lines.append(f"| {c['case']} | {c['n']} | {c['k']:.4g} | {c['steps_mean']:.1f} | "
+                     f"{c['steps_hit_mean']:.1f} | {c['eval_ns']:.1f} | {ratio:.2f} |")
     lines += ["", "Threshold (`composite_tree.WIDE_MIN`): the same small composites unrolled "
               "(one traced child each) and as data (a walk of the hierarchy).", "",
               "| N | mode | first frame s | frame ms | kernel ops |", "|---:|---|---:|---:|---:|"]
@@ -206,10 +253,18 @@ def main(argv=None):
     ap.add_argument("--out", help="folder for metaballs.md and metaballs.json")
     ap.add_argument("--xml", help="write the gallery scene here")
     ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--big", type=int, default=100_000, help="spheres of the one-frame row (0: none)")
+    ap.add_argument("--big", type=int, default=100_000,
+                    help="spheres of the one-frame row (0: none)")
+    ap.add_argument("--causes-only", action="store_true",
+                    help="print the steps and evaluation table only (no files)")
     args = ap.parse_args(argv)
     if args.xml:
         write_xml(args.xml)
+    if args.causes_only:
+        causes = cause_rows([("64", 64, K), ("4096", 4096, K),
+                             ("4096, k scaled", 4096, scaled_k(4096))], args.runs)
+        print(json.dumps(causes, indent=1))
+        return
     if not args.out:
         return
     integrator = mi.load_dict({"type": "sdf_phong", "shadows": "hard"})
@@ -219,6 +274,9 @@ def main(argv=None):
                      + [(f"{n}, k scaled", n, "morton", scaled_k(n)) for n in (256, 1024, 4096)],
                      args.runs, integrator)
     threshold = threshold_rows([16, 32, 64, 128], args.runs, integrator)
+    causes = cause_rows([("64", 64, K), ("4096", 4096, K), ("4096, k scaled", 4096, scaled_k(4096))],
+                        args.runs)
+    main_rows = {"rows": main_rows, "causes": causes}
     write(args.out, main_rows, threshold, None, argv)     # before the long row, in case
     if args.big:
         progress(f"metaballs: {args.big}")
@@ -233,7 +291,7 @@ def main(argv=None):
 def write(out, main_rows, threshold, big, argv):
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, "metaballs.json"), "w") as f:
-        json.dump({"rows": main_rows, "threshold": threshold, "big": big}, f, indent=1)
+        json.dump({**main_rows, "threshold": threshold, "big": big}, f, indent=1)
     with open(os.path.join(out, "metaballs.md"), "w") as f:
         f.write(report(main_rows, threshold, big, argv))
 

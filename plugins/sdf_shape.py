@@ -4,10 +4,11 @@ Mitsuba 3.9.1 cannot subclass ``mi.Shape`` from Python, so an SDF shape is a ``m
 *carrier*: eight vertices at its world bounding-box corners and one degenerate face, which give
 a correct ``scene.bbox()`` and are never hit. The class reads and validates its properties,
 exposes them to ``mi.traverse``, builds the carrier and, on every edit, a new
-``mitsdf.shapes.shape_record.ShapeRecord`` (what its kernels read); the reading, the checks and
-the record's assembly are the library's shape model (``mitsdf.shapes.model``). Its ``ray_intersect_preliminary``
-and ``compute_surface_interaction`` have the meaning of a real ``mi.Shape``'s; they call the
-kernel layer (``mitsdf.trace.shape_trace``), as ``mitsdf.ray_intersect`` does for a whole scene.
+``mitsdf.shapes.shape_record.ShapeRecord`` (what its kernels read); the reading, the checks
+and the record's assembly are the library's shape model (``mitsdf.shapes.model``). Its
+``ray_intersect_preliminary`` and ``compute_surface_interaction`` have the meaning of a real
+``mi.Shape``'s; they call the kernel layer (``mitsdf.trace.shape_trace``), as
+``mitsdf.ray_intersect`` does for a whole scene.
 
 Parameters common to every SDF shape (the primitive's own are in its plugin's docstring):
 

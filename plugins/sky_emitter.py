@@ -28,8 +28,9 @@ import mitsuba as mi
 import numpy as np
 
 from mitsdf.platform.kernel_data import opaque_values
-from mitsdf.platform.props import (ConstantColor, ParameterError, check_value, d65, fail, read_float,
-                                   read_rgb, read_transform, reject_unknown, rgb_to_emission)
+from mitsdf.platform.props import (ConstantColor, ParameterError, check_value, d65, fail,
+                                   read_float, read_rgb, read_transform, reject_unknown,
+                                   rgb_to_emission)
 
 # Infinite emitters have no scene bounds here (Python emitters get no set_scene call): the
 # sampled position sits this far along the direction, far outside any scene of ours.

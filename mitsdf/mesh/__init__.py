@@ -5,8 +5,8 @@ evaluated with Dr.Jit near the surface only, marching cubes, vertices moved onto
 the mesh writers (``mitsdf.mesh.files``: binary PLY with per-vertex normals and uv, OBJ, binary
 STL, written atomically) and the bake (``mitsdf.mesh.bake``: a scene whose SDF shapes are
 meshes, for Mitsuba's own integrators), and grids in (``mitsdf.mesh.grids``: grids from
-meshes and shapes, redistancing, resampling, the reconstruction's regularisers). ``mitsdf mesh`` and ``mitsdf render --bake``
-(mitsdf/app/cli.py) are the command-line faces.
+meshes and shapes, redistancing, resampling, the reconstruction's regularisers).
+``mitsdf mesh`` and ``mitsdf render --bake`` (mitsdf/app/cli.py) are the command-line faces.
 
 Imports: the rooms below (``platform``, ``shapes``, ``trace``), never the plugins nor the
 integrators: a shape is meshed from its ``ShapeRecord`` alone.

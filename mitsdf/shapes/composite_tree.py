@@ -38,21 +38,22 @@ with m into m - 0.0003k, where the fold without the run gives exactly m
 as a chain of children a little less than k apart in document order carries the difference down
 to m, shrinking but never vanishing.
 
-A window made exact by a certificate. Walking from acc = +inf skips nothing until acc is
-small, so the walk first takes an upper bound U of m (the smallest value over the subtree of
-at most ``BUCKET`` children that a greedy descent of the tree reaches) and folds only the children below T = U + b k (b in ``BANDS``),
-skipping subtrees whose bound is >= min(T, hi + k): hi is the fold of the visited children.
-Beside hi it carries lo, a lower bound of the full fold: a run of unvisited children (each
->= T) takes any acc to at least min(acc, T - k) (the fold of anything with values >= T never
-goes below T - k: smin(T - k, T) = T - k and smin is monotone), so before each visited child
-lo <- min(lo, T - k), then lo <- smin(lo, v), and once more at the end. The full fold lies in
-[lo, hi] (removing children only raises a fold). Where lo == hi, the full fold is hi, exactly;
-the two meet when a visited child collapses both (v <= lo - k: both become v, bit for bit), and
-after that the unvisited children cannot change it (acc <= T - 2k). Where they do not meet, the
-next band, and last the walk without a window (T = inf, where lo and hi are the same fold), are
-taken on those lanes. On 200,000 points in and around 4096 metaballs, the band 4k certified
-93.4% and the band 16k the rest. The float32 margin: a subtree is skipped where lambda D >
-bound + 1e-5 (1 + |x| + |bound|), which covers the rounding of the child's own value.
+A window made exact by a certificate. Walking from acc = +inf skips nothing until acc is small,
+so the walk first takes an upper bound U of m (the smallest value over the subtree of at most
+``BUCKET`` children that a greedy descent of the tree reaches) and folds only the children
+below T = U + b k (b in ``BANDS``), skipping subtrees whose bound is >= min(T, hi + k): hi is
+the fold of the visited children. Beside hi it carries lo, a lower bound of the full fold: a
+run of unvisited children (each >= T) takes any acc to at least min(acc, T - k) (the fold of
+anything with values >= T never goes below T - k: smin(T - k, T) = T - k and smin is monotone),
+so before each visited child lo <- min(lo, T - k), then lo <- smin(lo, v), and once more at the
+end. The full fold lies in [lo, hi] (removing children only raises a fold). Where lo == hi, the
+full fold is hi, exactly; the two meet when a visited child collapses both (v <= lo - k: both
+become v, bit for bit), and after that the unvisited children cannot change it (acc <= T - 2k).
+Where they do not meet, the next band, and last the walk without a window (T = inf, where lo
+and hi are the same fold), are taken on those lanes. On 200,000 points in and around 4096
+metaballs, the band 4k certified 93.4% and the band 16k the rest. The float32 margin: a subtree
+is skipped where lambda D > bound + 1e-5 (1 + |x| + |bound|), which covers the rounding of the
+child's own value.
 
 A hard union (k = 0) is min: any order, so its hierarchy is spatial (median splits on the
 longest axis, as the broad phase's) and a subtree is skipped where lambda D > min(U, best).
