@@ -7,6 +7,13 @@ unrolled and as data.
 
     python -m mitsdf_studies.metaballs_bench --out docs/bench           # metaballs.md, .json
     python -m mitsdf_studies.metaballs_bench --xml scenes/metaballs.xml  # the gallery scene
+    python -m mitsdf_studies.metaballs_bench --causes-only   # steps and evaluation, printed
+    python -m mitsdf_studies.metaballs_bench --bands         # one evaluation per window set
+
+Measured with --bands --runs 3 (2026-12-24, ns per evaluation near the surface; windows
+(4, 16), (4), (16), (1, 4, 16), none): 64 spheres 332, 296, 390, 391, 552; 4096 with the blend
+scaled 1876, 1909, 2414, 1633, 8444. The windows cut the unwindowed walk 4.5x; what grows with
+N is the windowed walk itself.
 
 The spheres fill a ball of radius 1 at a constant volume fraction (radius 0.6 N^(-1/3)), and
 are listed along a Morton curve: a smooth union is an exact left fold in document order, so
@@ -140,6 +147,43 @@ def cause_rows(cases, runs):
     return out
 
 
+def band_rows(cases, settings, runs):
+    """One field evaluation (as ``cause_rows``) with the smooth walks' windows
+    ``composite_tree.BANDS`` set to each of ``settings`` (() : the walk without a window)."""
+    from mitsdf.mesh import field
+    out, saved = [], composite_tree.BANDS
+    try:
+        for name, n, k in cases:
+            pts = None
+            for bands in settings:
+                composite_tree.BANDS = tuple(bands)
+                progress(f"bands: {name} {bands}")
+                s = scene(union(*spheres(n), k=k))
+                if pts is None:
+                    pts = _near_hits(s, k)
+                f = field(s)
+                t = timed_together({"f": lambda f=f: f.evaluate(pts)}, runs)["f"]
+                out.append({"case": name, "bands": list(bands), "eval_ns": t * 1e6 / len(pts)})
+    finally:
+        composite_tree.BANDS = saved
+    return out
+
+
+def _near_hits(s, k, res=128):
+    """Points within 4 k of the primary hits at pixel centres, about a million."""
+    from mitsdf.trace.query import intersect_with_stats
+    sensor = s.sensors()[0]
+    idx = dr.arange(mi.UInt32, res * res)
+    pos = mi.Vector2f(mi.Float(idx % res) + 0.5, mi.Float(idx // res) + 0.5) / res
+    ray, _ = sensor.sample_ray(0.0, 0.5, pos, dr.zeros(mi.Point2f))
+    si, _ = intersect_with_stats(s, ray)
+    hit = si.is_valid().numpy()
+    p = np.stack([si.p.x.numpy(), si.p.y.numpy(), si.p.z.numpy()], axis=1)[hit]
+    rng = np.random.default_rng(1)
+    pts = np.repeat(p, max(1, 1_000_000 // max(len(p), 1)), axis=0)
+    return pts + rng.uniform(-4 * k, 4 * k, pts.shape)
+
+
 def threshold_rows(counts, runs, integrator):
     """Small composites unrolled against traced as data (WIDE_MIN forced either way)."""
     out, scenes = [], {}
@@ -255,11 +299,18 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--big", type=int, default=100_000,
                     help="spheres of the one-frame row (0: none)")
+    ap.add_argument("--bands", action="store_true",
+                    help="print one field evaluation's time for several windows (no files)")
     ap.add_argument("--causes-only", action="store_true",
                     help="print the steps and evaluation table only (no files)")
     args = ap.parse_args(argv)
     if args.xml:
         write_xml(args.xml)
+    if args.bands:
+        rows_ = band_rows([("64", 64, K), ("4096, k scaled", 4096, scaled_k(4096))],
+                          [(4.0, 16.0), (4.0,), (16.0,), (1.0, 4.0, 16.0), ()], args.runs)
+        print(json.dumps(rows_, indent=1))
+        return
     if args.causes_only:
         causes = cause_rows([("64", 64, K), ("4096", 4096, K),
                              ("4096, k scaled", 4096, scaled_k(4096))], args.runs)
