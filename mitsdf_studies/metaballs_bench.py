@@ -9,11 +9,16 @@ unrolled and as data.
     python -m mitsdf_studies.metaballs_bench --xml scenes/metaballs.xml  # the gallery scene
     python -m mitsdf_studies.metaballs_bench --causes-only   # steps and evaluation, printed
     python -m mitsdf_studies.metaballs_bench --bands         # one evaluation per window set
+    python -m mitsdf_studies.metaballs_bench --visits        # children visited per evaluation
 
 Measured with --bands --runs 3 (2026-12-24, ns per evaluation near the surface; windows
 (4, 16), (4), (16), (1, 4, 16), none): 64 spheres 332, 296, 390, 391, 552; 4096 with the blend
 scaled 1876, 1909, 2414, 1633, 8444. The windows cut the unwindowed walk 4.5x; what grows with
-N is the windowed walk itself.
+N is the windowed walk itself. With --visits (children evaluated per point, mean / p99 / max):
+64: the bucket 8, the 4k window 2.7 / 8 / 16; 4096 blend scaled: 8, then 14.7 / 53 / 86;
+4096 at k 0.04: 8, then 34.8 / 114 / 144 and the 16k window 8.6 / 96 / 132. A lane waits for
+the slowest of its SIMD packet, so the tail (p99) is what a frame pays. BUCKET (1 to 32) moved
+one evaluation by no more than the noise (measured once by hand).
 
 The spheres fill a ball of radius 1 at a constant volume fraction (radius 0.6 N^(-1/3)), and
 are listed along a Morton curve: a smooth union is an exact left fold in document order, so
@@ -169,6 +174,44 @@ def band_rows(cases, settings, runs):
     return out
 
 
+def visit_rows(cases, points=200_000):
+    """Children visited per field evaluation near the surface, by walk (the bucket's that
+    gives U; the windows' in order; the unwindowed one): mean, p99 and max over the points.
+    Counted by wrapping ``composite_tree.threaded_walk`` so each walk carries a counter."""
+    from mitsdf.mesh import field
+    original, counts = composite_tree.threaded_walk, []
+
+    def counting(arrays, node, end, met, visit, state, active, going, label):
+        def visit_(j, st, lanes):
+            return tuple(visit(j, st[:-1], lanes)) + (st[-1] + dr.select(lanes, 1, 0),)
+        out = original(arrays, node, end, lambda nd, lo, hi, st: met(nd, lo, hi, st[:-1]),
+                       visit_, tuple(state) + (dr.zeros(mi.UInt32, dr.width(node)),), active,
+                       lambda st: going(st[:-1]), label)
+        counts.append((label, out[-1]))
+        return out[:-1]
+
+    out = []
+    composite_tree.threaded_walk = counting
+    try:
+        for name, n, k in cases:
+            progress(f"visits: {name}")
+            s = scene(union(*spheres(n), k=k))
+            pts = _near_hits(s, k)[:points]
+            counts.clear()
+            x = mi.Point3f(*(mi.Float(pts[:, a]) for a in range(3)))
+            with dr.suspend_grad():
+                v = field(s)(x)
+                dr.eval(v, *[c for _, c in counts])
+            for i, (label, c) in enumerate(counts):
+                a = c.numpy().astype(np.float64)
+                out.append({"case": name, "walk": f"{i}: {label.rsplit('.', 1)[-1]}",
+                            "mean": float(a.mean()), "p99": float(np.percentile(a, 99)),
+                            "max": float(a.max())})
+    finally:
+        composite_tree.threaded_walk = original
+    return out
+
+
 def _near_hits(s, k, res=128):
     """Points within 4 k of the primary hits at pixel centres, about a million."""
     from mitsdf.trace.query import intersect_with_stats
@@ -299,6 +342,8 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--big", type=int, default=100_000,
                     help="spheres of the one-frame row (0: none)")
+    ap.add_argument("--visits", action="store_true",
+                    help="print the children each walk visits per evaluation (no files)")
     ap.add_argument("--bands", action="store_true",
                     help="print one field evaluation's time for several windows (no files)")
     ap.add_argument("--causes-only", action="store_true",
@@ -306,6 +351,10 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.xml:
         write_xml(args.xml)
+    if args.visits:
+        print(json.dumps(visit_rows([("64", 64, K), ("4096", 4096, K),
+                                     ("4096, k scaled", 4096, scaled_k(4096))]), indent=1))
+        return
     if args.bands:
         rows_ = band_rows([("64", 64, K), ("4096, k scaled", 4096, scaled_k(4096))],
                           [(4.0, 16.0), (4.0,), (16.0,), (1.0, 4.0, 16.0), ()], args.runs)
