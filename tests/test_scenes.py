@@ -10,7 +10,6 @@ import pytest
 import mitsuba as mi
 
 import mitsdf
-from mitsdf.shapes import composite_tree
 
 SCENES = sorted(glob.glob(os.path.join(os.path.dirname(__file__), "..", "scenes", "*.xml")))
 
@@ -57,20 +56,10 @@ def test03_renders_are_bit_identical():
 
 
 def _sdf_gradient_keys(scene, params):
-    """The differentiable parameters of the scene's SDF shapes, as ``mi.traverse`` names them.
-    The children of a union traced as data (``composite_tree``, from ``WIDE_MIN`` children on)
-    share one compiled path and one gradient mechanism: the first two stand for all of them
-    (the metaballs' 160 children all enabled took over 10 minutes in reverse mode, issue 29)."""
+    """The differentiable parameters of the scene's SDF shapes, as ``mi.traverse`` names them."""
     ids = {s.id() for s in mitsdf.sdf_shapes(scene)}
-    wide = {s.id() for s in mitsdf.sdf_shapes(scene)
-            if len(getattr(s, "children", ())) >= composite_tree.WIDE_MIN}
-
-    def kept(k):
-        parts = k.split(".")
-        child = parts[1][len("child"):] if len(parts) > 1 and parts[1].startswith("child") else ""
-        return not (parts[0] in wide and child.isdigit() and int(child) >= 2)
     return [k for k in params.keys()
-            if k.split(".")[0] in ids and kept(k)
+            if k.split(".")[0] in ids
             and not (params.flags(k) & int(mi.ParamFlags.NonDifferentiable))]
 
 

@@ -222,34 +222,49 @@ class TreeCore:
 
     def makers(self, child_makers):
         """name -> (the sources it depends on, a function making it attached) of the stacked
-        values (``shape_record.makers``): each member's attached value selected into place."""
+        values (``shape_record.makers``): the members' values concatenated, the attached
+        ones in place."""
         out = {}
         for g, members in enumerate(self.groups):
             for name in self.names[g]:
                 kind = self.kinds[g][name]
-                width = _flatten(kind, self.first[g].host[name][1]).size
                 per = []
                 for j, i in enumerate(members):
                     made = child_makers(self.records[i]).get(name)
                     if made is not None:
                         per.append((j, i, made))
                 deps = tuple(f"c{i}.{d}" for _, i, (ds, _) in per for d in ds)
-                out[f"g{g}.{name}"] = (deps, self._stacked(g, name, kind, width, per))
+                out[f"g{g}.{name}"] = (deps, self._stacked(g, name, kind, per))
         return out
 
-    def _stacked(self, g, name, kind, width, per):
+    def _stacked(self, g, name, kind, per):
         def make():
+            # One concatenation of the members' values, the attached ones as their own
+            # (width-1) variables and each run of detached ones as one constant array. A
+            # select per attached component over the whole array made the AD graph and the
+            # kernel grow as (attached members) x N: 128 spheres' radii took 13 s in reverse
+            # mode, 64 spheres with every parameter over 5 minutes.
             members = self.groups[g]
-            base = kernel_data.from_numpy(mi.Float, np.concatenate(
-                [_flatten(kind, self.records[i].host[name][1]) for i in members]))
-            lane = dr.arange(mi.UInt32, dr.width(base))
+            made = {}
             for j, i, (deps, fn) in per:
                 src = self.records[i].sources or {}
-                if not any(dr.grad_enabled(src[d]) for d in deps if d in src):
+                if any(dr.grad_enabled(src[d]) for d in deps if d in src):
+                    made[j] = fn
+            host = [_flatten(kind, self.records[i].host[name][1]) for i in members]
+            if not made:
+                return kernel_data.from_numpy(mi.Float, np.concatenate(host))
+            pieces, run = [], []
+            for j in range(len(members)):
+                if j not in made:
+                    run.append(host[j])
                     continue
-                for c, value in enumerate(_components(kind, kind(fn()))):
-                    base = dr.select(lane == j * width + c, mi.Float(value), base)
-            return base
+                if run:
+                    pieces.append(kernel_data.from_numpy(mi.Float, np.concatenate(run)))
+                    run = []
+                pieces += [mi.Float(v) for v in _components(kind, kind(made[j]()))]
+            if run:
+                pieces.append(kernel_data.from_numpy(mi.Float, np.concatenate(run)))
+            return dr.concat(pieces) if len(pieces) > 1 else pieces[0]
         return make
 
     def bounds(self, value_pad=0.0):
