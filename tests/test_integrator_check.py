@@ -54,6 +54,20 @@ def test01_python_render_warns_once_per_scene(logged, kind):
     assert len(logged) == 2
 
 
+def test01b_a_scene_without_an_integrator_is_told_which_to_give(logged):
+    """Mitsuba refuses to render a scene without an integrator; the warning before it says
+    what to give (it said "no integrator cannot see SDF shapes")."""
+    d = scene_dict(None)
+    del d["integrator"]
+    scene = mi.load_dict(d)
+    with pytest.raises(Exception, match="No integrator specified"):
+        mi.render(scene, spp=1)
+    assert len(logged) == 1, logged
+    message = logged[0][1]
+    assert message.startswith("mitsdf: the scene has no integrator") and "ball" in message
+    assert "sdf_path" in message and "sdf_phong" in message and "cannot see" not in message
+
+
 def test02_no_warning_where_nothing_is_blind(logged):
     for integrator, sdf in (({"type": "sdf_path"}, True), ({"type": "sdf_phong"}, True),
                             ({"type": "path"}, False)):

@@ -51,9 +51,8 @@ def _own_channels(integrator, nested):
 
 
 def blind_part(integrator):
-    """What of ``integrator`` cannot see SDF shapes (a phrase), or None where it can."""
-    if integrator is None:
-        return "no integrator"
+    """What of ``integrator`` (not None) cannot see SDF shapes (a phrase), or None where it
+    can."""
     if type(integrator).__name__ in MITSDF_INTEGRATORS or hasattr(integrator, "settings"):
         return None
     name = integrator.class_name()
@@ -91,10 +90,15 @@ def refusal(scene, integrator=None):
     shapes = shape_names([s for s in scene.shapes() if is_sdf_shape(s)])
     if not shapes:
         return None
-    part = blind_part(scene.integrator() if integrator is None else integrator)
+    integrator = scene.integrator() if integrator is None else integrator
+    listed = ", ".join(shapes[:5]) + (f" and {len(shapes) - 5} more" if len(shapes) > 5 else "")
+    if integrator is None:
+        return (f"the scene has no integrator (Mitsuba renders none): for its SDF shapes "
+                f"({listed}) give it sdf_path (what path does, physically based) or sdf_phong "
+                "(the seed's look)")
+    part = blind_part(integrator)
     if part is None:
         return None
-    listed = ", ".join(shapes[:5]) + (f" and {len(shapes) - 5} more" if len(shapes) > 5 else "")
     return (f"{part} cannot see SDF shapes ({listed}): Mitsuba's C++ integrators render them "
             "as if they were not there; use sdf_path (what path does, physically based) or "
             "sdf_phong (the seed's look); or bake the SDF shapes into meshes this "
