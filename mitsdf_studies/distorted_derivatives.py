@@ -16,9 +16,10 @@ beta and radius at a smaller size.
 import statistics
 import sys
 
-import drjit as dr
 import mitsuba as mi
 import numpy as np
+
+from mitsdf_studies import image_derivatives
 
 RES = 32
 KEYS = {"s.distort_beta": 1e-2, "s.distort_alpha": 5e-2, "s.radius": 2e-2}   # key -> FD step
@@ -59,26 +60,12 @@ def scene(spp, res=RES, workload="bench", **integrator):
                    spp, res, sampler)
 
 
-def _moved(params, key, base, x):
-    params[key] = base + x
-    params.update()
-
-
 def finite_difference(key, seeds, spp, res=RES, workload="bench"):
     """Mean and standard error over ``seeds`` of (f(+h) - f(-h)) / 2h, each with one seed."""
     sc = scene(spp, res, workload)
     w = weights(res)
-    params = mi.traverse(sc)
-    base = type(params[key])(params[key])
-    h = KEYS[key]
-    values = []
-    for seed in seeds:
-        f = []
-        for x in (h, -h):
-            _moved(params, key, base, x)
-            f.append(np.sum(np.array(mi.render(sc, seed=seed, spp=spp), np.float64) * w))
-        values.append((f[0] - f[1]) / (2 * h))
-    _moved(params, key, base, 0.0)
+    values = [image_derivatives.finite_difference(sc, key, w, KEYS[key], seed, spp)
+              for seed in seeds]
     err = statistics.stdev(values) / len(values) ** 0.5 if len(values) > 1 else float("nan")
     return statistics.fmean(values), err
 
@@ -87,14 +74,7 @@ def forward(key, seed, spp, res=RES, workload="bench", **integrator):
     """Forward-mode derivative of sum(image * W) along ``key`` (a fresh scene: a warp render
     leaves AD state that a second forward pass of the same scene trips over)."""
     sc = scene(spp, res, workload, **integrator)
-    params = mi.traverse(sc)
-    base = type(params[key])(params[key])
-    theta = mi.Float(0.0)
-    dr.enable_grad(theta)
-    _moved(params, key, base, theta)
-    image = mi.render(sc, params, seed=seed, spp=spp)
-    dr.forward(theta)
-    return float(np.sum(np.array(dr.grad(image), np.float64) * weights(res)))
+    return image_derivatives.forward(sc, key, weights(res), seed, spp)
 
 
 def run(spp=1024, fd_spp=2048, fd_seeds=(11, 12, 13, 14), tiny=False, progress=lambda s: None):

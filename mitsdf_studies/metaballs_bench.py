@@ -123,23 +123,14 @@ def cause_rows(cases, runs):
     hits moved off the surface by a random offset within 4 k: where a trace evaluates it),
     each case a median of ``runs`` interleaved timings; frame time ~ steps x evaluation."""
     from mitsdf.mesh import field
-    from mitsdf.trace.query import intersect_with_stats
     out, work = [], {}
     for name, n, k in cases:
         progress(f"cause: {name}")
         s = scene(union(*spheres(n), k=k))
-        sensor = s.sensors()[0]
-        res = 128
-        idx = dr.arange(mi.UInt32, res * res)
-        pos = mi.Vector2f(mi.Float(idx % res) + 0.5, mi.Float(idx // res) + 0.5) / res
-        ray, _ = sensor.sample_ray(0.0, 0.5, pos, dr.zeros(mi.Point2f))
-        si, steps = intersect_with_stats(s, ray)
+        si, steps = _primary(s)
         hit = si.is_valid().numpy()
         steps = steps.numpy().astype(np.float64)
-        p = np.stack([si.p.x.numpy(), si.p.y.numpy(), si.p.z.numpy()], axis=1)[hit]
-        rng = np.random.default_rng(1)
-        pts = np.repeat(p, max(1, 1_000_000 // max(len(p), 1)), axis=0)
-        pts = pts + rng.uniform(-4 * k, 4 * k, pts.shape)
+        pts = _near_hits(s, k, si)
         f = field(s)
         f.evaluate(pts[:1000])                           # compile
         work[name] = lambda f=f, pts=pts: f.evaluate(pts)
@@ -212,14 +203,18 @@ def visit_rows(cases, points=200_000):
     return out
 
 
-def _near_hits(s, k, res=128):
-    """Points within 4 k of the primary hits at pixel centres, about a million."""
+def _primary(s, res=128):
+    """The scene's primary rays through the pixel centres: (their hits, the steps spent)."""
     from mitsdf.trace.query import intersect_with_stats
-    sensor = s.sensors()[0]
     idx = dr.arange(mi.UInt32, res * res)
     pos = mi.Vector2f(mi.Float(idx % res) + 0.5, mi.Float(idx // res) + 0.5) / res
-    ray, _ = sensor.sample_ray(0.0, 0.5, pos, dr.zeros(mi.Point2f))
-    si, _ = intersect_with_stats(s, ray)
+    ray, _ = s.sensors()[0].sample_ray(0.0, 0.5, pos, dr.zeros(mi.Point2f))
+    return intersect_with_stats(s, ray)
+
+
+def _near_hits(s, k, si=None):
+    """Points within 4 k of the primary hits (``si``: ``_primary``'s), about a million."""
+    si = _primary(s)[0] if si is None else si
     hit = si.is_valid().numpy()
     p = np.stack([si.p.x.numpy(), si.p.y.numpy(), si.p.z.numpy()], axis=1)[hit]
     rng = np.random.default_rng(1)

@@ -11,6 +11,17 @@ from mitsdf.platform import kernel_data
 from mitsdf.trace.query import intersect_with_stats
 
 
+def inward_rays(n, seed, radius, spread):
+    """n rays (o, d float64 (n, 3)) from random points of the sphere of ``radius`` about 0
+    towards random points within ``spread`` (per axis) of 0."""
+    rng = np.random.default_rng(seed)
+    o = rng.normal(size=(n, 3))
+    o *= radius / np.linalg.norm(o, axis=1, keepdims=True)
+    d = rng.uniform(-spread, spread, size=(n, 3)) - o
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return o, d
+
+
 def to_mi_ray(o, d):
     return mi.Ray3f(kernel_data.from_numpy(mi.Point3f, *o.T), kernel_data.from_numpy(mi.Vector3f, *d.T))
 

@@ -11,6 +11,7 @@ import pytest
 
 import mitsdf
 import mitsdf.mesh
+from mitsdf_studies.rays import inward_rays, to_mi_ray
 
 T = mi.ScalarTransform4f
 
@@ -37,13 +38,8 @@ def torus_mesh(R=0.6, r=0.25, nu=128, nv=64):
 
 
 def rays(n, seed, radius=2.5, spread=0.8):
-    rng = np.random.default_rng(seed)
-    o = rng.normal(size=(n, 3))
-    o *= radius / np.linalg.norm(o, axis=1, keepdims=True)
-    d = rng.uniform(-spread, spread, size=(n, 3)) - o
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    f = [mi.Float(np.ascontiguousarray(a, np.float32)) for a in (*o.T, *d.T)]
-    return mi.Ray3f(mi.Point3f(*f[:3]), mi.Vector3f(*f[3:])), o, d
+    o, d = inward_rays(n, seed, radius, spread)
+    return to_mi_ray(o, d), o, d
 
 
 def extent(g):

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from mitsdf_studies import image_derivatives
+from mitsdf_studies.rays import inward_rays, to_mi_ray
 import mitsdf
 from mitsdf.shapes import grid
 
@@ -43,15 +44,7 @@ def lumpy_grid(shape=(20, 24, 28), seed=3):
 
 def rays(n, seed, radius=2.5, spread=0.6):
     """Rays from a sphere of ``radius`` towards random points within ``spread`` of 0."""
-    rng = np.random.default_rng(seed)
-    o = rng.normal(size=(n, 3))
-    o *= radius / np.linalg.norm(o, axis=1, keepdims=True)
-    d = rng.uniform(-spread, spread, size=(n, 3)) - o
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    return mi.Ray3f(mi.Point3f(*[mi.Float(np.ascontiguousarray(o[:, i], np.float32))
-                                 for i in range(3)]),
-                    mi.Vector3f(*[mi.Float(np.ascontiguousarray(d[:, i], np.float32))
-                                  for i in range(3)]))
+    return to_mi_ray(*inward_rays(n, seed, radius, spread))
 
 
 def hits(scene, ray, ours=True):

@@ -4,12 +4,12 @@ this interpreter) at a tiny size set through its environment variables; it must 
 error, show its renders, and move the radius it recovers towards the target. The committed
 copy must hold the outputs of a run at the notebook's default size."""
 
-import json
 import os
 
 import nbformat
 import pytest
-from nbclient import NotebookClient
+
+from notebooks import images, result, run, stdout
 
 NOTEBOOK = os.path.join(os.path.dirname(__file__), os.pardir, "docs", "tutorial_user_sdf.ipynb")
 TINY = {"MITSDF_TUTORIAL_RES": "16", "MITSDF_TUTORIAL_SPP": "2",
@@ -17,45 +17,19 @@ TINY = {"MITSDF_TUTORIAL_RES": "16", "MITSDF_TUTORIAL_SPP": "2",
 MARK = "TUTORIAL_RESULT"
 
 
-def stdout(nb):
-    return "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
-                   for o in c.get("outputs", []) if o.get("name") == "stdout")
-
-
-def result(nb):
-    lines = [ln for ln in stdout(nb).splitlines() if ln.startswith(MARK)]
-    assert len(lines) == 1, f"expected one {MARK} line, got {lines}"
-    return json.loads(lines[0][len(MARK):])
-
-
-def images(nb):
-    return sum("image/png" in o.get("data", {}) for c in nb.cells if c.cell_type == "code"
-               for o in c.get("outputs", []))
-
-
 def test_committed_notebook_has_outputs_of_the_default_size():
     nb = nbformat.read(NOTEBOOK, as_version=4)
     assert "RES=48 SPP=4 ITERATIONS=30" in stdout(nb)
     assert images(nb) >= 4
-    r = result(nb)
+    r = result(nb, MARK)
     assert abs(r["final"] - r["target"]) < 0.05 * r["target"], r
 
 
 def test_notebook_runs_at_a_tiny_size(monkeypatch):
-    for k, v in TINY.items():
-        monkeypatch.setenv(k, v)            # the kernel is a child process: it inherits them
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    for cell in nb.cells:
-        if cell.cell_type == "code":
-            cell.outputs = []
-    NotebookClient(nb, kernel_name="python3", timeout=300,
-                   resources={"metadata": {"path": os.path.dirname(NOTEBOOK)}}).execute()
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
-              if o.get("output_type") == "error"]
-    assert not errors, errors
+    nb = run(NOTEBOOK, TINY, monkeypatch)
     assert "RES=16 SPP=2 ITERATIONS=8" in stdout(nb)
     assert images(nb) >= 4                 # the render, start/target, loss plot, result
-    r = result(nb)
+    r = result(nb, MARK)
     gap0, gap = abs(r["start"] - r["target"]), abs(r["final"] - r["target"])
     # 8 Adam steps of at most ~0.01 from 0.12 towards 0.22: at least a fifth of the way,
     # and not past the target by more than the start was short of it

@@ -20,9 +20,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf.platform.props import (ParameterError, check_finite, check_value, fail,  # noqa: F401
-                                   read_float, read_int, read_string, read_transform,
-                                   read_vector)
+from mitsdf.platform.props import (check_finite, check_value, fail, read_float, read_int,
+                                   read_string, read_transform, read_vector)
 from mitsdf.shapes import modifiers as mods_
 from mitsdf.shapes.domain import Distortion
 from mitsdf.shapes.modifiers import Modifiers, compose

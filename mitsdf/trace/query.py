@@ -322,14 +322,22 @@ def _fill(si, ray, t, geometry, ptr, sdf, p=None):
     si.wavelengths = ray.wavelengths
 
 
-def ray_test(scene, ray, active=True, settings=None, **tracer_settings):
-    """Like ``scene.ray_test``: whether anything blocks ``ray`` within (0, ray.maxt)."""
+def _shadow_query(scene, ray, active, settings, tracer_settings):
+    """What ``ray_test`` and ``soft_shadow`` start from: the ray (aligned, detached), the
+    lanes, the settings, the SDF shapes, and whether a native shape blocks the ray."""
     ray, active = kernel_data.host_aligned(ray), kernel_data.host_aligned(active)
     settings = TracerSettings.make(settings, **tracer_settings)
     active = mi.Bool(active)
     ray = shape_trace.detached(ray)
     shapes = sdf_shapes(scene)
     blocked = scene.ray_test(ray, active) if _has_native(scene, shapes) else mi.Bool(False)
+    return ray, active, settings, shapes, blocked
+
+
+def ray_test(scene, ray, active=True, settings=None, **tracer_settings):
+    """Like ``scene.ray_test``: whether anything blocks ``ray`` within (0, ray.maxt)."""
+    ray, active, settings, shapes, blocked = _shadow_query(scene, ray, active, settings,
+                                                           tracer_settings)
     bp = broad_phase(shapes)
     if bp is not None:
         return bp.blocked(ray, settings, blocked, active)
@@ -345,12 +353,8 @@ def ray_test(scene, ray, active=True, settings=None, **tracer_settings):
 def soft_shadow(scene, ray, k, max_steps, active=True, settings=None, **tracer_settings):
     """Penumbra factor in [0, 1] along a shadow ray: 0 where a native shape blocks it (native
     shapes cast hard shadows), else the darkest of the SDF shapes' soft shadows."""
-    ray, active = kernel_data.host_aligned(ray), kernel_data.host_aligned(active)
-    settings = TracerSettings.make(settings, **tracer_settings)
-    active = mi.Bool(active)
-    ray = shape_trace.detached(ray)
-    shapes = sdf_shapes(scene)
-    blocked = scene.ray_test(ray, active) if _has_native(scene, shapes) else mi.Bool(False)
+    ray, active, settings, shapes, blocked = _shadow_query(scene, ray, active, settings,
+                                                           tracer_settings)
     factor = dr.select(blocked, 0.0, 1.0)
     bp = broad_phase(shapes)
     if bp is not None:
