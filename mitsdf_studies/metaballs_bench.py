@@ -11,14 +11,17 @@ unrolled and as data.
     python -m mitsdf_studies.metaballs_bench --bands         # one evaluation per window set
     python -m mitsdf_studies.metaballs_bench --visits        # children visited per evaluation
 
-Measured with --bands --runs 3 (2026-12-24, ns per evaluation near the surface; windows
-(4, 16), (4), (16), (1, 4, 16), none): 64 spheres 332, 296, 390, 391, 552; 4096 with the blend
-scaled 1876, 1909, 2414, 1633, 8444. The windows cut the unwindowed walk 4.5x; what grows with
-N is the windowed walk itself. With --visits (children evaluated per point, mean / p99 / max):
-64: the bucket 8, the 4k window 2.7 / 8 / 16; 4096 blend scaled: 8, then 14.7 / 53 / 86;
-4096 at k 0.04: 8, then 34.8 / 114 / 144 and the 16k window 8.6 / 96 / 132. A lane waits for
-the slowest of its SIMD packet, so the tail (p99) is what a frame pays. BUCKET (1 to 32) moved
-one evaluation by no more than the noise (measured once by hand).
+Measured before the cell lists with --bands --runs 3 (2026-12-24, ns per evaluation near the
+surface; windows (4, 16), (4), (16), (1, 4, 16), none): 64 spheres 332, 296, 390, 391, 552; 4096
+with the blend scaled 1876, 1909, 2414, 1633, 8444: what grew with N was the windowed walk of
+the whole tree. With --visits (children evaluated / boxes tested per point, mean, p99): then,
+64: the bucket 8 / 15, the 4k window 2.7 / 33 (p99 8 / 57); 4096 blend scaled: 8 / 15, then
+14.7 / 194 (p99 53 / 605). With the cell lists first (``composite_tree.CELL`` 0.5,
+``CELL_BAND`` 2): 64: 2.9 / 7.2 (p99 8 / 15), nothing left to the tree; 4096 blend scaled:
+3.6 / 9.2 (p99 9 / 23), nothing left; 4096 at k 0.04: 11.4 / 29.8 in the lists, and 61% of
+the points are not certified there and take the bucket and the tree's windows (21.8 / 200
+mean over all points). A lane waits for the slowest of its SIMD packet, so the tail (p99) is
+what a frame pays.
 
 The spheres fill a ball of radius 1 at a constant volume fraction (radius 0.6 N^(-1/3)), and
 are listed along a Morton curve: a smooth union is an exact left fold in document order, so
@@ -166,9 +169,10 @@ def band_rows(cases, settings, runs):
 
 
 def visit_rows(cases, points=200_000):
-    """Children visited per field evaluation near the surface, by walk (the bucket's that
-    gives U; the windows' in order; the unwindowed one): mean, p99 and max over the points.
-    Counted by wrapping ``composite_tree.threaded_walk`` so each walk carries a counter."""
+    """Children visited and boxes tested per field evaluation near the surface, by walk (the
+    bucket's that gives U; the windows' in order; the unwindowed one): mean, p99 and max over
+    the points. Counted by wrapping ``composite_tree.threaded_walk`` so each walk carries a
+    counter of its visits, and its own of its box tests."""
     from mitsdf.mesh import field
     original, counts = composite_tree.threaded_walk, []
 
@@ -177,9 +181,9 @@ def visit_rows(cases, points=200_000):
             return tuple(visit(j, st[:-1], lanes)) + (st[-1] + dr.select(lanes, 1, 0),)
         out = original(arrays, node, end, lambda nd, lo, hi, st: met(nd, lo, hi, st[:-1]),
                        visit_, tuple(state) + (dr.zeros(mi.UInt32, dr.width(node)),), active,
-                       lambda st: going(st[:-1]), label)
-        counts.append((label, out[-1]))
-        return out[:-1]
+                       lambda st: going(st[:-1]), label, tests=True)
+        counts.append((label, out[-2], out[-1]))
+        return out[:-2]
 
     out = []
     composite_tree.threaded_walk = counting
@@ -192,12 +196,15 @@ def visit_rows(cases, points=200_000):
             x = mi.Point3f(*(mi.Float(pts[:, a]) for a in range(3)))
             with dr.suspend_grad():
                 v = field(s)(x)
-                dr.eval(v, *[c for _, c in counts])
-            for i, (label, c) in enumerate(counts):
-                a = c.numpy().astype(np.float64)
-                out.append({"case": name, "walk": f"{i}: {label.rsplit('.', 1)[-1]}",
-                            "mean": float(a.mean()), "p99": float(np.percentile(a, 99)),
-                            "max": float(a.max())})
+                dr.eval(v, *[c for _, c, _ in counts], *[t for _, _, t in counts])
+            for i, (label, c, t) in enumerate(counts):
+                row = {"case": name, "walk": f"{i}: {label.rsplit('.', 1)[-1]}"}
+                for what, arr in (("visits", c), ("tests", t)):
+                    a = arr.numpy().astype(np.float64)
+                    row.update({f"{what}_mean": float(a.mean()),
+                                f"{what}_p99": float(np.percentile(a, 99)),
+                                f"{what}_max": float(a.max())})
+                out.append(row)
     finally:
         composite_tree.threaded_walk = original
     return out
@@ -374,6 +381,9 @@ def main(argv=None):
     main_rows = {"rows": main_rows, "causes": causes}
     write(args.out, main_rows, threshold, None, argv)     # before the long row, in case
     if args.big:
+        import gc
+        gc.collect()
+        dr.flush_malloc_cache()          # the earlier rows' memory back before the long row
         progress(f"metaballs: {args.big}")
         load, first, s, _ = first_frame(union(*spheres(args.big)), integrator)
         t0 = time.perf_counter()

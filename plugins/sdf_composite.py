@@ -24,9 +24,10 @@ intersection's their overlap, a difference's its first child's, padded by k / 4.
 is one shape: its children are not rendered on their own, and it joins the broad phase as any
 shape (composites of the same structure are one family). A union of 64 children or more is
 traced as data (``mitsdf.shapes.composite_tree``): the kernel does not grow with the number of
-children, a hierarchy over their boxes skips those that cannot change the value (exactly: the
-fold stays the left fold in document order, so list many children in a spatially coherent
-order), and children sharing a BSDF (``<ref>``) call it once.
+children, per-cell lists and a hierarchy over their boxes skip those that cannot change the
+value (exactly: the fold stays the left fold in document order, so list many children in a
+spatially coherent order), and children sharing a BSDF (``<ref>``) call it once. Gradients
+enabled on its children take effect at ``params.update()``.
 
 Materials and uv: with a nested ``bsdf`` the composite has that material everywhere. Without,
 each hit takes the BSDF of the child whose own surface is nearest the hit point (smallest

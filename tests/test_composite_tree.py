@@ -218,3 +218,62 @@ def test05_nearest_child_material_uv_and_keys(monkeypatch):
     flat = mi.load_dict(d)
     assert np.array_equal(leaf, np.array(flat.record.material(q, flat.record.params)))
     assert np.abs(uv - np.array(flat.record.uv(q, flat.record.params)[0])).max() <= 1e-5
+
+
+def metaballs(n, seed=0):
+    """n spheres in the unit ball at a constant volume fraction, sorted along x, y, z cells
+    (coherent in space, as the bench's Morton order)."""
+    rng = np.random.default_rng(seed)
+    c = rng.normal(size=(n, 3))
+    c *= rng.uniform(size=(n, 1)) ** (1 / 3) / np.linalg.norm(c, axis=1, keepdims=True)
+    cell = np.floor((c + 1) * 4).astype(int)
+    order = np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))
+    return c[order], 0.6 * n ** (-1 / 3) * rng.uniform(0.8, 1.2, n)[order]
+
+
+def cores(monkeypatch):
+    """The TreeCores made while the returned list is alive."""
+    made, init = [], composite_tree.TreeCore.__init__
+
+    def record(self, *a, **kw):
+        init(self, *a, **kw)
+        made.append(self)
+    monkeypatch.setattr(composite_tree.TreeCore, "__init__", record)
+    return made
+
+
+@pytest.mark.parametrize("k", [0.02, 0.06])
+def test06_cell_lists_hold_every_child_below_the_cells_threshold(k, monkeypatch):
+    """The property the first walk's certificate rests on, checked with the spheres' float64
+    distances at random points of each cell (not the lists' own box arithmetic): a child whose
+    value somewhere in a cell is below the cell's threshold t is in the cell's list."""
+    made = cores(monkeypatch)
+    c, r = metaballs(400)
+    mi.load_dict(union(c, r, k))
+    cells = made[-1].cells
+    assert cells is not None and (cells["count"] > 0).mean() > 0.99
+    grid = cells["grid"].astype(np.float64)
+    origin, side, dims = grid[:3], 1.0 / grid[3], grid[4:].astype(int)
+    rng = np.random.default_rng(7)
+    for cell in rng.choice(np.prod(dims), 300, replace=False):
+        i = np.array([cell % dims[0], cell // dims[0] % dims[1], cell // (dims[0] * dims[1])])
+        p = origin + (i + rng.uniform(size=(64, 3))) * side
+        v = np.linalg.norm(p[:, None] - c[None], axis=2) - r[None]
+        below = np.flatnonzero((v < cells["t"][cell]).any(axis=0))
+        start, count = int(cells["start"][cell]), int(cells["count"][cell])
+        listed = cells["items"][start:start + count]
+        assert count == 0 or set(below) <= set(listed.tolist()), (cell, set(below) - set(listed))
+        assert np.all(np.diff(listed.astype(np.int64)) > 0)         # document order
+
+
+@pytest.mark.parametrize("k", [0.02, 0.06])
+def test07_dense_metaballs_are_the_float64_left_fold(k, monkeypatch):
+    """Through the cell lists (most points) and the hierarchy (the rest): near the surface,
+    deep inside and around the cloud, within 2e-6 of the float64 fold."""
+    c, r = metaballs(400, seed=1)
+    shape = mi.load_dict(union(c, r, k))
+    rng = np.random.default_rng(9)
+    p = np.concatenate([rng.uniform(-1.3, 1.3, (20000, 3)),
+                        c[rng.integers(0, len(c), 20000)] + rng.normal(scale=0.1, size=(20000, 3))])
+    err = np.abs(values(shape, p) - fold64(p, c, r, k))
+    assert err.max() <= 2e-6, err.max()

@@ -38,8 +38,9 @@ flat, so that a family (``mitsdf.shapes.shape_table``) stacks composites of one 
 other shapes, and ``shape_record.attached`` re-attaches them through the children's records.
 
 **Many children.** From ``composite_tree.WIDE_MIN`` (64) box-bounded children on, a union is
-traced as data instead (``mitsdf.shapes.composite_tree``: children of one kind gathered by index, a
-hierarchy over their boxes skipping those that cannot change the value, exactly); below it
+traced as data instead (``mitsdf.shapes.composite_tree``: children of one kind gathered by index,
+cell lists and a hierarchy over their boxes skipping those that cannot change the value,
+exactly); below it
 the unrolled fold here, which is faster per frame (``docs/bench/metaballs.md``).
 
 **Materials.** ``material(q, P)`` is the index, among the composite's material leaves, of the

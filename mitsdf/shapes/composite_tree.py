@@ -55,6 +55,21 @@ metaballs, the band 4k certified 93.4% and the band 16k the rest. The float32 ma
 is skipped where lambda D > bound + 1e-5 (1 + |x| + |bound|), which covers the rounding of the
 child's own value.
 
+**Cell lists first.** The certificate holds for any T as long as every unvisited child is
+>= T. A uniform grid over the union's box (cells of ``CELL`` times the children's median box
+extent, ``mitsdf.shapes.cell_lists``) holds per cell, in document order, the children whose
+lower bound over the cell is <= t = m(c) + h + ``CELL_BAND`` k (m(c) the smallest value at the
+cell's centre, h half the cell's diagonal: each child is 1-Lipschitz in the parent's units, so
+m + h bounds the smallest value in the cell). A child not listed is > t anywhere in the cell, so
+the first walk is over x's cell list alone with T = t, certified as above; the lanes it does not
+certify (and points outside the grid, or in a cell whose list exceeded ``cell_lists.CAP``) take
+the hierarchy's windows. A list holds the children near the cell, where the walk of the whole
+tree tested boxes from the root down: at 4096 metaballs (blend scaled to the radius) 3.6
+children evaluated and 9.2 boxes tested per point near the surface, against 22.7 and 209
+before, and the same as at 64 (2.9 and 7.2) (``metaballs_bench --visits``). The lists are found
+on the device by the same threaded walk (one lane per cell), at load and at each edit (0.15 s
+at 4096 children).
+
 A hard union (k = 0) is min: any order, so its hierarchy is spatial (median splits on the
 longest axis, as the broad phase's) and a subtree is skipped where lambda D > min(U, best).
 
@@ -64,8 +79,9 @@ its spheres along a Morton curve) keep the tree's boxes small; a random order ma
 inner box the whole cloud (measured in ``docs/bench/metaballs.md``).
 
 **Materials and uv.** The nearest child (smallest |v_i|, the first in document order among
-equals, as the unrolled composite) is found by a walk of the same tree skipping where lambda D
-> the best |v|; its uv, dp_du and dp_dv and material leaf are then evaluated for that child
+equals, as the unrolled composite) is found by a walk of x's cell list, exact where the best
+|v| found is <= the cell's t (a child not listed is > t), else of the same tree skipping where
+lambda D > the best |v|; its uv, dp_du and dp_dv and material leaf are then evaluated for that child
 alone.
 
 **Gradients.** Dr.Jit cannot differentiate a symbolic loop in reverse mode, so the walks are
@@ -88,6 +104,7 @@ import mitsuba as mi
 import numpy as np
 
 from mitsdf.platform import kernel_data
+from mitsdf.shapes import cell_lists
 from mitsdf.shapes.composite import smin
 from mitsdf.shapes.hierarchy import NO_SHAPE, node_boxes, split, threaded, threaded_walk
 
@@ -96,6 +113,8 @@ TOL = 1e-5             # the float32 margin of a skip (see the module docstring)
 SLOTS = 8              # children a gradient follows per point (module docstring)
 BUCKET = 8             # children of the subtree that gives the walks' start U
 BANDS = (4.0, 16.0)    # the smooth walks' windows, in units of k (measured)
+CELL = 0.5             # the cell lists' cell side, in the children's median box extent
+CELL_BAND = 2.0        # a cell's window above its bound of the smallest value, in k
 _uids = itertools.count()
 
 
@@ -202,6 +221,50 @@ class TreeCore:
             if self.t_leaf[i] == NO_SHAPE:
                 node_lam[i] = min(node_lam[i + 1], node_lam[self.t_skip[i + 1]])
         self.t_lam = node_lam.astype(np.float32)
+        # The kernels' arrays, made once here (each call made them anew from NumPy: 14 ms
+        # of copies per query at 4096 children), before any of a frame's own values.
+        f = kernel_data.from_numpy
+        self.data = {"tree": (f(mi.Float, self.t_lo), f(mi.Float, self.t_hi),
+                              f(mi.UInt32, self.t_leaf), f(mi.UInt32, self.t_skip),
+                              f(mi.Float, self.t_lam)),
+                     "group_of": f(mi.UInt32, self.group_of),
+                     "local_of": f(mi.UInt32, self.local_of),
+                     "offsets": f(mi.UInt32, self.offsets),
+                     # opaque: a literal node count would make a kernel per tree size
+                     "end": dr.opaque(mi.UInt32, len(self.t_leaf))}
+        self.cells = self._cell_lists(lo32, hi32) if smooth else None
+        if self.cells is not None:
+            self.data.update({"c_lo": f(mi.Float, lo32.ravel()), "c_hi": f(mi.Float, hi32.ravel()),
+                              "c_lam": f(mi.Float, lam.astype(np.float32))})
+            self.data.update({name: f(mi.UInt32 if name in ("items", "start", "count")
+                                      else mi.Float, value)
+                              for name, value in self.cells.items()})
+
+    def _cell_lists(self, lo32, hi32):
+        """The cell lists of the smooth walk (module docstring), or None: thresholds t = (the
+        smallest value at the cell's centre) + (half its diagonal) + CELL_BAND k, an upper
+        bound of the smallest value in the cell (each child is 1-Lipschitz in the parent's
+        units) plus the window."""
+        lo, hi = lo32.astype(np.float64), hi32.astype(np.float64)
+        extent = np.median((hi - lo).max(axis=1))
+        _, b_lo, b_hi = self.bounds()     # the box the tracer evaluates the union in
+        origin, side, dims = cell_lists.grid(b_lo, b_hi, CELL * extent)
+        m = self._smallest(cell_lists.centres(origin, side, dims))
+        t = m + 0.5 * np.sqrt(3.0) * side + CELL_BAND * self.k
+        start, count, items = cell_lists.build(self._tree(), origin, side, dims, t)
+        grid = np.concatenate([origin, [1.0 / side], dims]).astype(np.float32)
+        return {"grid": grid, "start": start, "count": count, "items": items,
+                "t": np.where(count > 0, t, 0.0).astype(np.float32)}
+
+    def _smallest(self, points):
+        """The smallest child value at ``points`` (NumPy (M, 3)), by the hard walk."""
+        Pd = {name: kernel_data.from_numpy(mi.Float, np.asarray(v, np.float32).ravel())
+              for name, _, v in self.spec() if name != "smoothness"}
+        with dr.suspend_grad():
+            x = mi.Vector3f(*(kernel_data.from_numpy(mi.Float, points[:, a].astype(np.float32))
+                              for a in range(3)))
+            v = self._fold(x, Pd, self._tree(), mi.Float(dr.inf), None, False, [], False)[0]
+            return v.numpy().astype(np.float64)
 
     # ---- what the record is made of ------------------------------------------------------
     def key(self):
@@ -276,9 +339,7 @@ class TreeCore:
 
     # ---- the kernel ----------------------------------------------------------------------
     def _tree(self):
-        f = kernel_data.from_numpy
-        return (f(mi.Float, self.t_lo), f(mi.Float, self.t_hi), f(mi.UInt32, self.t_leaf),
-                f(mi.UInt32, self.t_skip), f(mi.Float, self.t_lam))
+        return self.data["tree"]
 
     def _child(self, g, x, P, loc, on):
         """Child ``loc`` of group g at the parent point x: (value, local point, params)."""
@@ -290,22 +351,48 @@ class TreeCore:
         unit = dr.gather(mi.Float, P[f"g{g}.unit"], loc, on)
         return self.first[g].distance(qc, sub) * unit, qc, sub
 
-    def _walk(self, x, tree, met, visit, state, active=True):
+    def _walk(self, x, tree, met, visit, state, active=True, span=None):
+        """The walk of the hierarchy in document order, or with ``span`` (the first and the
+        end index into the cell lists' children) of that list: ``visit`` for each child whose
+        lower bound ``met`` accepts."""
         t_lo, t_hi, t_leaf, t_skip, t_lam = tree
-        end = mi.UInt32(len(self.t_leaf))
+        width = dr.width(x)
+        if span is None:
+            arrays, lam, label = (t_lo, t_hi, t_leaf, t_skip), t_lam, "mitsdf.shapes.composite_tree"
+            node, end = dr.zeros(mi.UInt32, width), self.data["end"]
+        else:
+            d = self.data
+            arrays = (d["c_lo"], d["c_hi"], d["items"], None)
+            lam, label = d["c_lam"], "mitsdf.shapes.composite_tree.cell"
+            node, end = span
 
         def met_node(node, b_lo, b_hi, state):
             # Inside a box (D = 0) a child's value is not bounded below: never skipped there.
             dist = _box_distance(x, b_lo, b_hi)
-            lb = dr.select(dist > 0.0, dr.gather(mi.Float, t_lam, node) * dist, -dr.inf)
+            lb = dr.select(dist > 0.0, dr.gather(mi.Float, lam, node) * dist, -dr.inf)
             return met(lb, state)
 
-        width = dr.width(x)
-        return threaded_walk((t_lo, t_hi, t_leaf, t_skip), dr.zeros(mi.UInt32, width), end,
-                             met_node, visit, state, dr.full(mi.Bool, True, width) & active,
-                             lambda s: dr.full(mi.Bool, True, width), "mitsdf.shapes.composite_tree")
+        return threaded_walk(arrays, node, end, met_node, visit, state,
+                             dr.full(mi.Bool, True, width) & active,
+                             lambda s: dr.full(mi.Bool, True, width), label)
 
-    def _upper(self, x, Pd, tree, absolute=False):
+    def _cell(self, x):
+        """x's cell: (its list's span, its threshold t, whether x lies in a listed cell)."""
+        d = self.data
+        grid = d["grid"]
+        origin = mi.Vector3f(*(dr.gather(mi.Float, grid, i) for i in range(3)))
+        inv_side = dr.gather(mi.Float, grid, 3)
+        dims = mi.Vector3i(*(mi.Int32(dr.gather(mi.Float, grid, 4 + i)) for i in range(3)))
+        g = (x - origin) * inv_side
+        i = mi.Vector3i(dr.floor(g))
+        inside = dr.all((g >= 0.0) & (i < dims))
+        cell = mi.UInt32((i.z * dims.y + i.y) * dims.x + i.x)
+        start = dr.gather(mi.UInt32, d["start"], cell, inside)
+        count = dr.gather(mi.UInt32, d["count"], cell, inside)
+        t = dr.gather(mi.Float, d["t"], cell, inside)
+        return (start, start + count), t, inside & (count > 0)
+
+    def _upper(self, x, Pd, tree, absolute=False, active=True):
         """An upper bound U of the smallest value (of |value| where ``absolute``), which the
         walks start from: the smallest over the subtree of at most ``BUCKET`` children reached
         by a greedy descent (the nearer box at each node)."""
@@ -327,7 +414,8 @@ class TreeCore:
             return node, going & wide(node)
 
         node = dr.zeros(mi.UInt32, width)
-        node, _ = dr.while_loop((node, wide(node)), lambda node, going: going, body,
+        on = dr.full(mi.Bool, True, width) & active
+        node, _ = dr.while_loop((node, on & wide(node)), lambda node, going: going, body,
                                 label="mitsdf.shapes.composite_tree.descent")
 
         def visit(j, state, lanes):
@@ -338,15 +426,14 @@ class TreeCore:
         t_lo, t_hi, t_leaf, t_skip, _ = tree
         return threaded_walk((t_lo, t_hi, t_leaf, t_skip), node,
                              dr.gather(mi.UInt32, t_skip, node), lambda *a: mi.Bool(True),
-                             visit, (dr.full(mi.Float, dr.inf, width),),
-                             dr.full(mi.Bool, True, width),
+                             visit, (dr.full(mi.Float, dr.inf, width),), on,
                              lambda s: dr.full(mi.Bool, True, width),
                              "mitsdf.shapes.composite_tree.bucket")[0]
 
     def _values(self, x, P, k_index, lanes, with_gradient):
         """The visited child's value (and its gradient in x) on ``lanes``."""
-        group_of = kernel_data.from_numpy(mi.UInt32, self.group_of)
-        local_of = kernel_data.from_numpy(mi.UInt32, self.local_of)
+        group_of = self.data["group_of"]
+        local_of = self.data["local_of"]
         g_of = dr.gather(mi.UInt32, group_of, k_index, lanes)
         loc = dr.gather(mi.UInt32, local_of, k_index, lanes)
         v, grad = mi.Float(0.0), mi.Vector3f(0.0)
@@ -376,13 +463,20 @@ class TreeCore:
         k = Pd["smoothness"] if self.smooth else None
         n_w = (2 * SLOTS if weighted else 0) + (1 if k_att else 0)
         width = dr.width(x)
-        upper = self._upper(x, Pd, tree)
         if k is None:
+            upper = self._upper(x, Pd, tree)
             acc, lo, grad, *w = self._fold(x, Pd, tree, upper, None, spatial, weighted, k_att)
         else:
             # The window [.., U + BAND k): certified where its fold and the lower bound of
             # the full fold meet (module docstring); elsewhere the walk without a window.
+            # First the window of x's cell over its list; the rest from the bucket's U.
             out, ok = None, dr.full(mi.Bool, False, width)
+            if self.cells is not None:
+                span, t, listed = self._cell(x)
+                out = self._fold(x, Pd, tree, t, k, spatial, weighted, k_att, active=listed,
+                                 span=span)
+                ok = listed & (out[0] == out[1])
+            upper = self._upper(x, Pd, tree, active=~ok)
             for band in BANDS + (None,):
                 threshold = upper + band * k if band is not None else mi.Float(dr.inf)
                 now = self._fold(x, Pd, tree, threshold, k, spatial, weighted, k_att,
@@ -397,8 +491,8 @@ class TreeCore:
         if spatial:
             expr = expr + dr.dot(grad, q)
         if weighted:
-            group_of = kernel_data.from_numpy(mi.UInt32, self.group_of)
-            local_of = kernel_data.from_numpy(mi.UInt32, self.local_of)
+            group_of = self.data["group_of"]
+            local_of = self.data["local_of"]
             for s in range(SLOTS):
                 j, ws = mi.UInt32(w[2 * s]), w[2 * s + 1]
                 on = ws != 0.0
@@ -413,7 +507,8 @@ class TreeCore:
             expr = expr + w[-1] * P["smoothness"]
         return dr.replace_grad(acc, expr)
 
-    def _fold(self, x, Pd, tree, threshold, k, spatial, weighted, k_att, active=True):
+    def _fold(self, x, Pd, tree, threshold, k, spatial, weighted, k_att, active=True,
+              span=None):
         """The fold over the children below ``threshold`` (a smooth one: and below hi + k) in
         the tree's order: (hi, lo, its gradient in x, the weights). hi is that fold, lo the
         lower bound of the full fold (smooth; the hard fold's is hi itself)."""
@@ -461,7 +556,7 @@ class TreeCore:
         inf = dr.full(mi.Float, dr.inf, width)
         state = ((inf, mi.Float(inf), dr.zeros(mi.Vector3f, width))
                  + tuple(dr.zeros(mi.Float, width) for _ in range(n_w)))
-        hi, lo, *rest = self._walk(x, tree, met, visit, state, active)
+        hi, lo, *rest = self._walk(x, tree, met, visit, state, active, span)
         if k is not None:
             lo = dr.minimum(lo, threshold - k)
         return (hi, lo, *rest)
@@ -472,33 +567,43 @@ class TreeCore:
                 if any(dr.grad_enabled(P[f"g{g}.{n}"]) for n in self.names[g])]
 
     def nearest(self, q, P):
-        """The global index of the child whose surface is nearest q (detached walk)."""
+        """The global index of the child whose surface is nearest q (detached walks): over
+        x's cell list, exact where the best |v| found is <= the cell's t (a child not listed
+        has v > t); elsewhere over the hierarchy from the bucket's bound."""
         x = mi.Vector3f(dr.detach(q))
         Pd = {n: dr.detach(v) for n, v in P.items()}
         tree = self._tree()
         width = dr.width(x)
         scale = 1.0 + dr.max(dr.abs(x))
-        upper = self._upper(x, Pd, tree, absolute=True)
 
-        def met(lb, state):
-            bound = dr.minimum(upper, state[0])
-            return ~(lb > bound + TOL * (scale + bound))
+        def walk(upper, active, span=None):
+            def met(lb, state):
+                bound = dr.minimum(upper, state[0])
+                return ~(lb > bound + TOL * (scale + bound))
 
-        def visit(j, state, lanes):
-            best, index = state
-            a = dr.abs(self._values(x, Pd, j, lanes, False)[0])
-            nearer = lanes & ((a < best) | ((a == best) & (j < index)))
-            return dr.select(nearer, a, best), dr.select(nearer, j, index)
+            def visit(j, state, lanes):
+                best, index = state
+                a = dr.abs(self._values(x, Pd, j, lanes, False)[0])
+                nearer = lanes & ((a < best) | ((a == best) & (j < index)))
+                return dr.select(nearer, a, best), dr.select(nearer, j, index)
 
-        return self._walk(x, tree, met, visit, (dr.full(mi.Float, dr.inf, width),
-                                                 dr.zeros(mi.UInt32, width)))[1]
+            return self._walk(x, tree, met, visit, (dr.full(mi.Float, dr.inf, width),
+                                                     dr.zeros(mi.UInt32, width)), active, span)
+
+        ok, index = dr.full(mi.Bool, False, width), dr.zeros(mi.UInt32, width)
+        if self.cells is not None:
+            span, t, listed = self._cell(x)
+            best, index = walk(mi.Float(dr.inf), listed, span)
+            ok = listed & (best <= t)
+        upper = self._upper(x, Pd, tree, absolute=True, active=~ok)
+        return dr.select(ok, index, walk(upper, ~ok)[1])
 
     def _at_nearest(self, q, P, fn):
         """``fn(g, value, local point, params, child index, lanes)`` for the nearest child,
         per group, selected."""
         j = self.nearest(q, P)
-        g_of = dr.gather(mi.UInt32, kernel_data.from_numpy(mi.UInt32, self.group_of), j)
-        loc = dr.gather(mi.UInt32, kernel_data.from_numpy(mi.UInt32, self.local_of), j)
+        g_of = dr.gather(mi.UInt32, self.data["group_of"], j)
+        loc = dr.gather(mi.UInt32, self.data["local_of"], j)
         out = None
         for g in range(len(self.groups)):
             mine = g_of == g
@@ -509,7 +614,7 @@ class TreeCore:
         return out
 
     def material(self, q, P):
-        offsets = kernel_data.from_numpy(mi.UInt32, self.offsets)
+        offsets = self.data["offsets"]
 
         def leaf(g, qc, sub, loc, mine, j):
             index = dr.gather(mi.UInt32, offsets, j)

@@ -70,43 +70,55 @@ def threaded(tree, lo, hi, signs=(1, 1, 1)):
     return out
 
 
-def threaded_walk(arrays, node, end, met, visit, state, active, going, label):
+def threaded_walk(arrays, node, end, met, visit, state, active, going, label, tests=False):
     """The walk of a threaded layout (``arrays``: Dr.Jit arrays lo, hi, shape, skip; lo and
     hi anything ``dr.gather(mi.Point3f, ...)`` reads) from ``node`` to
     ``end`` (per lane): ``visit(k, state, lanes)`` for each leaf whose box ``met(node, lo, hi,
     state)`` accepts, in layout order, a missed box skipping its subtree; ``going(state)``
-    False ends a lane's walk. Returns the final state."""
-    lo, hi, shape, skip = arrays
+    False ends a lane's walk. Returns the final state; with ``tests``, followed by the number
+    of boxes each lane tested (a UInt32, for the benches).
 
-    def next_leaf(node, state, lanes):
-        """The first node from ``node`` on that is a leaf the walk meets (``end``: none)."""
-        def cond(node, going):
+    A list (``skip`` None): every node is a leaf, its item ``shape[node]``, whose box is
+    ``lo``/``hi`` at the item, and ``met`` is given the item in place of the node."""
+    lo, hi, shape, skip = arrays
+    flat = skip is None
+
+    def next_leaf(node, state, lanes, count):
+        """The first node from ``node`` on that is a leaf the walk meets (``end``: none);
+        ``count`` (a tuple: empty, or the boxes tested) is carried along."""
+        def cond(node, going, *count):
             return going
 
-        def body(node, going):
-            b_lo = dr.gather(mi.Point3f, lo, node, going)
-            b_hi = dr.gather(mi.Point3f, hi, node, going)
-            m = met(node, b_lo, b_hi, state)
-            leaf = dr.gather(mi.UInt32, shape, node, going) != NO_SHAPE
-            found = m & leaf
-            node = dr.select(going & ~found,
-                             dr.select(m, node + 1, dr.gather(mi.UInt32, skip, node, going)),
-                             node)
-            return node, going & ~found & (node < end)
+        def body(node, going, *count):
+            item = dr.gather(mi.UInt32, shape, node, going)
+            at = item if flat else node
+            b_lo = dr.gather(mi.Point3f, lo, at, going)
+            b_hi = dr.gather(mi.Point3f, hi, at, going)
+            m = met(at, b_lo, b_hi, state)
+            found = m if flat else m & (item != NO_SHAPE)
+            count = tuple(c + dr.select(going, 1, 0) for c in count)
+            after = node + 1 if flat else dr.select(m, node + 1,
+                                                     dr.gather(mi.UInt32, skip, node, going))
+            node = dr.select(going & ~found, after, node)
+            return (node, going & ~found & (node < end), *count)
 
-        node, _ = dr.while_loop((node, lanes & (node < end)), cond, body,
-                                label=f"{label}.next_leaf")
-        return node
+        node, _, *count = dr.while_loop((node, lanes & (node < end), *count), cond, body,
+                                        label=f"{label}.next_leaf")
+        return node, tuple(count)
+
+    n_count = 1 if tests else 0
 
     def cond(node, active, *state):
         return active
 
-    def body(node, active, *state):
-        node = next_leaf(node, state, active & going(state))
+    def body(node, active, *rest):
+        count, state = rest[:n_count], rest[n_count:]
+        node, count = next_leaf(node, state, active & going(state), count)
         at_leaf = active & (node < end)
         k = dr.gather(mi.UInt32, shape, node, at_leaf)
         state = visit(k, state, at_leaf)
-        return (node + 1, at_leaf, *state)
+        return (node + 1, at_leaf, *count, *state)
 
-    out = dr.while_loop((node, mi.Bool(active), *state), cond, body, label=label)
-    return out[2:]
+    count = (dr.zeros(mi.UInt32, dr.width(node)),) if tests else ()
+    out = dr.while_loop((node, mi.Bool(active), *count, *state), cond, body, label=label)
+    return (*out[2 + n_count:], *out[2:2 + n_count])

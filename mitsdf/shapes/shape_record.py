@@ -20,6 +20,7 @@ in that frame: ("box", lo, hi) or ("slab", unit normal, lo, hi).
 """
 
 import math
+import re
 from dataclasses import dataclass, replace
 from typing import Callable, Optional
 
@@ -31,6 +32,7 @@ from mitsdf.platform.kernel_data import opaque_values
 from mitsdf.shapes.domain import Distortion
 
 BOUNDS_PAD = 1e-3  # relative padding of the bounding box
+_CHILD_KEY = re.compile(r"c\d+\.")   # a composite's child's source (``c{i}.{name}``)
 
 
 @dataclass(frozen=True)
@@ -56,6 +58,10 @@ class ShapeRecord:
     # stacked(makers) -> name -> (deps, fn): the makers of a composite's stacked children's
     # values (``mitsdf.shapes.composite_tree``), in place of its children's prefixed ones
     stacked: Optional[Callable] = None
+    # A stacked composite's own sources and its children's that had gradients enabled when
+    # the record was made: what ``has_gradients`` checks at each query
+    own_sources: Optional[dict] = None
+    grad_children: tuple = ()
 
     def local_distance(self, q):
         """Distance bound at the centred local point q (divide by L for a safe step)."""
@@ -89,10 +95,15 @@ def make_record(kind, distance, exact, param_spec, bounds, center, matrix, disto
     values = opaque_values(spec)
     params = {name: values.pop(name) for name, _, _ in param_spec}
     bound, shadow = bounds_of(values)
+    own, grad_children = None, ()
+    if stacked is not None and sources:
+        own = {n: v for n, v in sources.items() if not _CHILD_KEY.match(n)}
+        grad_children = tuple(v for n, v in sources.items()
+                              if _CHILD_KEY.match(n) and dr.grad_enabled(v))
     record = ShapeRecord(kind, distance, exact, params, distortion, values, bound, shadow, uv,
                          _host(spec), None if sources is None else dict(sources),
                          key + (bound[0],), tuple(spec), tuple(children), material, penumbra,
-                         stacked)
+                         stacked, own, grad_children)
     world = [[sum(matrix[i][j] * p[j] for j in range(3)) + matrix[i][3] for i in range(3)]
              for p in corners]
     return record, world
@@ -105,7 +116,16 @@ def is_sdf_shape(shape):
 
 def has_gradients(record):
     """Whether one of the record's sources has gradients enabled (False under
-    ``dr.suspend_grad``)."""
+    ``dr.suspend_grad``).
+
+    A composite traced as data (``record.stacked``) checks its own sources at each call and
+    its children's when the record is made: at load and at each ``params.update()`` that
+    touches a child (which makes a new record), Mitsuba's contract for edits, gradients
+    enabled included. Checking 4096 children's 45,000 values (200,000 leaf arrays) took 60 ms
+    per query (``docs/bench/metaballs.md``)."""
+    if record.own_sources is not None:
+        watched = (*record.own_sources.values(), *record.grad_children)
+        return bool(watched) and dr.grad_enabled(*watched)
     return bool(record.sources) and dr.grad_enabled(*record.sources.values())
 
 
