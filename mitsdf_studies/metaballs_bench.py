@@ -10,6 +10,7 @@ unrolled and as data.
     python -m mitsdf_studies.metaballs_bench --causes-only   # steps and evaluation, printed
     python -m mitsdf_studies.metaballs_bench --bands         # one evaluation per window set
     python -m mitsdf_studies.metaballs_bench --visits        # children visited per evaluation
+    python -m mitsdf_studies.metaballs_bench --depends       # children the value depends on
 
 Measured before the cell lists with --bands --runs 3 (2026-12-24, ns per evaluation near the
 surface; windows (4, 16), (4), (16), (1, 4, 16), none): 64 spheres 332, 296, 390, 391, 552; 4096
@@ -22,6 +23,10 @@ the whole tree. With --visits (children evaluated / boxes tested per point, mean
 the points are not certified there and take the bucket and the tree's windows (21.8 / 200
 mean over all points). A lane waits for the slowest of its SIMD packet, so the tail (p99) is
 what a frame pays.
+
+With --depends (2026-12-25; children since the fold's last collapse that blended, mean / p99
+/ max): 64: 1.17 / 3 / 6; 4096 blend scaled: 1.38 / 4 / 9; 4096 at k 0.04: 10.3 / 52 / 125.
+At a fixed k the value itself depends on 9x (mean) to 17x (p99) as many children as at 64.
 
 The spheres fill a ball of radius 1 at a constant volume fraction (radius 0.6 N^(-1/3)), and
 are listed along a Morton curve: a smooth union is an exact left fold in document order, so
@@ -210,6 +215,28 @@ def visit_rows(cases, points=200_000):
     return out
 
 
+def depend_rows(cases, points=100_000):
+    """The children an exact left fold's value depends on at points near the surface, in
+    float64 from the spheres' closed-form distances (no mitsdf code): those since the fold's
+    last collapse (a child <= acc - k resets acc to its value, whatever came before) that
+    were within the blend (v < acc + k). Any exact evaluator must evaluate each of them."""
+    out = []
+    for name, n, k in cases:
+        progress(f"depends: {name}")
+        c, r = spheres(n)
+        p = _near_hits(scene(union(c, r, k=k)), k)[:points].astype(np.float64)
+        acc, need = np.full(len(p), np.inf), np.zeros(len(p))
+        for j in range(n):
+            v = np.linalg.norm(p - c[j], axis=1) - r[j]
+            blend = v < acc + k
+            need = np.where(v <= acc - k, 1, need + blend)
+            h = np.maximum(k - np.abs(acc - v), 0.0)
+            acc = np.where(blend, np.minimum(acc, v) - h * h / (4 * k), acc)
+        out.append({"case": name, "n": n, "k": k, "mean": float(need.mean()),
+                    "p99": float(np.percentile(need, 99)), "max": float(need.max())})
+    return out
+
+
 def _primary(s, res=128):
     """The scene's primary rays through the pixel centres: (their hits, the steps spent)."""
     from mitsdf.trace.query import intersect_with_stats
@@ -346,6 +373,8 @@ def main(argv=None):
                     help="spheres of the one-frame row (0: none)")
     ap.add_argument("--visits", action="store_true",
                     help="print the children each walk visits per evaluation (no files)")
+    ap.add_argument("--depends", action="store_true",
+                    help="print the children the exact value depends on per point (no files)")
     ap.add_argument("--bands", action="store_true",
                     help="print one field evaluation's time for several windows (no files)")
     ap.add_argument("--causes-only", action="store_true",
@@ -356,6 +385,10 @@ def main(argv=None):
     if args.visits:
         print(json.dumps(visit_rows([("64", 64, K), ("4096", 4096, K),
                                      ("4096, k scaled", 4096, scaled_k(4096))]), indent=1))
+        return
+    if args.depends:
+        print(json.dumps(depend_rows([("64", 64, K), ("4096", 4096, K),
+                                      ("4096, k scaled", 4096, scaled_k(4096))]), indent=1))
         return
     if args.bands:
         rows_ = band_rows([("64", 64, K), ("4096, k scaled", 4096, scaled_k(4096))],
