@@ -242,6 +242,7 @@ TARGETS = [
     ("N=256 time / analytic", "<=", 1.5),
     ("warp gradient / plain gradient, cheapest setting within 2% error", "<=", 4.0),
     ("warp error at the default settings", "<=", 0.02),
+    ("warp gradient / plain gradient at the default settings", "<=", 4.0),
     ("distorted sphere derivatives (beta, alpha, radius), largest error vs FD", "<=", 0.03),
     ("N=256 growth / analytic growth (from N=1)", "<=", 1.5),
     ("1-sphere frame beside a 256-sphere scene / alone", "<=", 1.1),
@@ -278,6 +279,9 @@ def targets(r):
         cost = r["warp"]["interleaved"]["ratio"]
     if cost is not None:
         values["warp gradient / plain gradient, cheapest setting within 2% error"] = cost
+    if "interleaved_default" in r["warp"]:
+        values["warp gradient / plain gradient at the default settings"] = (
+            r["warp"]["interleaved_default"]["ratio"])
     default = [row for row in r["warp"]["rows"] if row.get("default")]
     if default:
         values["warp error at the default settings"] = default[0]["rel_error"]

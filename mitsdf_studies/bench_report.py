@@ -145,8 +145,8 @@ def missed(r):
                        key=lambda row: row["forward_ms"] + row["reverse_ms"])
         floor = 0.5 * (cheapest["forward_ms"] + cheapest["reverse_ms"]) / base
         notes.append(
-            "- The warp: at `warp_grid` 0 each sample evaluates its field at four film "
-            "positions (their mean is the field, their central differences its divergence); "
+            "- The warp: at `warp_grid` 0 each sample evaluates its field at three film "
+            "positions (the sample's is the field, the forward differences its divergence); "
             "at a grid spacing g, each node of a film grid once (interpolated, biased by "
             "O(g)). At each point along "
             "the ray the detached part (a distance, a gradient, three distances along the ray "
@@ -288,14 +288,17 @@ def write_report(r, out):
                  f"{row['forward_ms']:.1f}", f"{row['reverse_ms']:.1f}",
                  f"{0.5 * (row['forward_ms'] + row['reverse_ms']) / base:.1f}"]
         lines.append("| " + " | ".join(f"{b}{c}{b}" for c in cells) + " |")
-    il = wt.get("interleaved")
-    if il:
-        st, ms = il["setting"], il["ms"]
-        lines += ["", f"The cheapest setting within 2% ({st['points']} points, refine "
-                  f"{st['refine']}, epsilon {st['epsilon']:g}, grid {st['grid']:g}) timed again "
-                  f"with the plain gradient renders, runs interleaved: forward {ms['warp forward']:.1f} "
-                  f"ms against {ms['plain forward']:.1f}, reverse {ms['warp reverse']:.1f} against "
-                  f"{ms['plain reverse']:.1f}: x{il['ratio']:.2f} (the target's value)."]
+    for key, what in (("interleaved", "The cheapest setting within 2%"),
+                      ("interleaved_default", "The default setting")):
+        il = wt.get(key)
+        if il:
+            st, ms = il["setting"], il["ms"]
+            lines += ["", f"{what} ({st['points']} points, refine {st['refine']}, epsilon "
+                      f"{st['epsilon']:g}, grid {st['grid']:g}) timed again with the plain "
+                      f"gradient renders, runs interleaved: forward {ms['warp forward']:.1f} ms "
+                      f"against {ms['plain forward']:.1f}, reverse {ms['warp reverse']:.1f} "
+                      f"against {ms['plain reverse']:.1f}: x{il['ratio']:.2f} (the target's "
+                      "value)."]
     dd = r.get("distorted")
     if dd:
         lines += ["", f"## Derivatives on a distorted shape ({dd['res']}^2, sdf_path depth 2, "

@@ -10,7 +10,8 @@ at the rippled silhouette (an undistorted sphere's radius is too easy: 8 points 
 the seeds ``SEEDS`` (one seed's warp derivative at 16 spp scatters by about 1%, as much as
 the differences between the rows near the 2% line). Error: |warp - FD| / |FD|; time: median
 of a forward and of a reverse gradient render (seed ``SEED``); the cheapest setting within
-2% is timed again against the plain renders, interleaved (``interleaved``).
+2% is timed again against the plain renders, interleaved (``interleaved``), and so are the
+defaults (``interleaved_default``).
 """
 
 import drjit as dr
@@ -148,6 +149,9 @@ def run(res=48, runs=5, tiny=False, progress=lambda s: None):
     _, best = cost_at_error(result)
     if best is not None:
         result["interleaved"] = _interleaved(res, weights, best, runs)
+    at_default = [row for row in rows if row.get("default")]
+    if at_default:      # what a user gets without choosing (issue 29), timed the same way
+        result["interleaved_default"] = _interleaved(res, weights, at_default[0], runs)
     return result
 
 
