@@ -277,3 +277,17 @@ def test07_dense_metaballs_are_the_float64_left_fold(k, monkeypatch):
                         c[rng.integers(0, len(c), 20000)] + rng.normal(scale=0.1, size=(20000, 3))])
     err = np.abs(values(shape, p) - fold64(p, c, r, k))
     assert err.max() <= 2e-6, err.max()
+
+
+def test08_points_at_infinity_and_nan_as_the_unrolled_fold(monkeypatch):
+    """Points no cell holds (infinite, NaN, far outside the grid) give what the unrolled
+    fold gives, and read no cell out of bounds."""
+    c, r = metaballs(200, seed=2)
+    p = np.array([[np.inf, 0, 0], [-np.inf, 0.1, 0], [0, np.nan, 0], [1e30, 1e30, 1e30],
+                  [-1e30, 0, 0], [3.0, 0, 0], [0, 0, -2.5]])
+    tree = values(mi.load_dict(union(c, r, 0.03)), p)
+    unrolled(monkeypatch)
+    flat = values(mi.load_dict(union(c, r, 0.03)), p)
+    assert np.array_equal(np.isnan(tree), np.isnan(flat)), (tree, flat)
+    ok = ~np.isnan(flat)
+    assert np.all((tree[ok] == flat[ok]) | (np.abs(tree[ok] - flat[ok]) <= 1e-6 * np.abs(flat[ok]))), (tree, flat)

@@ -241,7 +241,7 @@ class TreeCore:
                               for name, value in self.cells.items()})
 
     def _cell_lists(self, lo32, hi32):
-        """The cell lists of the smooth walk (module docstring), or None: thresholds t = (the
+        """The cell lists of the smooth walk (module docstring): thresholds t = (the
         smallest value at the cell's centre) + (half its diagonal) + CELL_BAND k, an upper
         bound of the smallest value in the cell (each child is 1-Lipschitz in the parent's
         units) plus the window."""
@@ -384,8 +384,11 @@ class TreeCore:
         inv_side = dr.gather(mi.Float, grid, 3)
         dims = mi.Vector3i(*(mi.Int32(dr.gather(mi.Float, grid, 4 + i)) for i in range(3)))
         g = (x - origin) * inv_side
-        i = mi.Vector3i(dr.floor(g))
-        inside = dr.all((g >= 0.0) & (i < dims))
+        # Compared as floats: an infinite or NaN point is outside (its integer cell would be
+        # undefined, and the gathers below would read out of bounds).
+        inside = dr.all((g >= 0.0) & (g < mi.Vector3f(dims)))
+        i = mi.Vector3i(dr.floor(dr.select(inside, g, 0.0)))
+        i = dr.minimum(i, dims - 1)       # g just below a bound may round up to it
         cell = mi.UInt32((i.z * dims.y + i.y) * dims.x + i.x)
         start = dr.gather(mi.UInt32, d["start"], cell, inside)
         count = dr.gather(mi.UInt32, d["count"], cell, inside)
