@@ -145,8 +145,8 @@ def missed(r):
                        key=lambda row: row["forward_ms"] + row["reverse_ms"])
         floor = 0.5 * (cheapest["forward_ms"] + cheapest["reverse_ms"]) / base
         notes.append(
-            "- The warp: at `warp_grid` 0 each sample evaluates its field at three film "
-            "positions (the sample's is the field, the forward differences its divergence); "
+            "- The warp: at `warp_grid` 0 each sample evaluates its field at four film "
+            "positions (their mean is the field, their central differences its divergence); "
             "at a grid spacing g, each node of a film grid once (interpolated, biased by "
             "O(g)). At each point along "
             "the ray the detached part (a distance, a gradient, three distances along the ray "

@@ -28,8 +28,8 @@ to the film through the camera Jacobian (finite differences of the sensor's rays
 and orthographic alike). V = sum w_k du_k / (W0 + sum w_k). At a silhouette the weights
 concentrate at the grazing point, where v is the silhouette's motion (a bias of order E / R
 relative, R the curvature radius; E the tracer setting ``warp_epsilon``). The field used is
-this construction at u, and div V the forward differences of it and of the same at u + h ex
-and u + h ey (h = ``H_DIV`` pixels); or, with the tracer setting
+the mean of this construction at u +- h ex and u +- h ey (h = ``H_DIV`` pixels), and div V
+the central differences of the same four evaluations; or, with the tracer setting
 ``warp_grid`` g > 0, its bilinear interpolant from the nodes of a film grid of spacing g
 pixels (one evaluation per node for any sample count; biased by O(g): ``_grid_warp``).
 
@@ -63,7 +63,7 @@ sdf_path depth 2, 32x32: d/d distort_beta went from -4.4% to -0.5% of finite dif
 with it (``mitsdf_studies.distorted_derivatives``). Not handled: later bounces' edges, delta
 emitters (point, spot, directional: their shadow edges need a warp in the shading point, not
 in the sample), a textured emitter's radiance along d' (evaluated at d). Cost: two more
-fields of three rays per sample, and one attached intersection.
+fields of four rays per sample, and one attached intersection.
 
 Several shapes (``_sdf_pairs``, ``_hidden``). The field sums the points of every SDF shape
 with gradients enabled and, for their weights only, of every static SDF shape whose box
@@ -110,7 +110,7 @@ GROW = 1.1         # the box the points lie in: the bound's half extents times G
 DELTA = 1.0        # weight of the grazing term (grad f . d)^2 / |grad f|^2
 W0 = 1.0           # background weight: V tends to 0 far from every surface
 H_JAC = 1e-2       # film-space step (pixels) of the camera Jacobian
-H_DIV = 2e-2       # film-space step (pixels) of the field's divergence
+H_DIV = 2e-2       # film-space step (pixels) of the field's four evaluations
 GRID_MAX = 1 << 26  # the most nodes of a warp_grid (a field evaluation each)
 REFINE_FD = 0.1    # step (of a cell) of the finite differences in the points' Newton steps
 # The emitter sample's field (``first_bounce_terms``) must vanish at the edge of the emitter as seen
@@ -128,7 +128,7 @@ STORE_MAX = 1 << 27  # the most values (4 per point: ray, t, w k) the field stor
 # price: edges nearer than that to a shading point are not differentiated (a bias on the
 # few points that close to a crease).
 NEAR = 0.1
-H_EM = 3e-4        # step (radians, in the sphere of directions) of its field's divergence
+H_EM = 3e-4        # step (radians, in the sphere of directions) of its four evaluations
 
 
 def check(plugin, sensor):
@@ -338,8 +338,8 @@ def reparameterise(scene, sensor, pos, time, settings):
         return _grid_warp(pairs, sensor, pos, settings)
     _, jo, jd = _camera_jacobian(sensor, pos, time)
     dr.eval(jo, jd)   # gathered below: stored in one kernel
-    # The three evaluations u, u + h ex, u + h ey in one wide array (the Jacobian of u for
-    # all: it varies slowly).
+    # The four evaluations u +- h ex, u +- h ey in one wide array (the Jacobian of u for all:
+    # it varies slowly).
     n = dr.width(pos)
     idx, offset = _stencil(n, H_DIV)
     with dr.suspend_grad():
@@ -351,7 +351,7 @@ def reparameterise(scene, sensor, pos, time, settings):
     ray4 = mi.Ray3f(dr.detach(ray4.o), dr.detach(ray4.d))
     V4 = _field(pairs, ray4, jo4, jd4, settings.warp_points, settings.warp_epsilon,
                 refine=settings.warp_refine)
-    V, div = _value_and_divergence(V4, n, H_DIV)
+    V, div = _mean_and_divergence(V4, n, H_DIV)
     return pos + V, 1.0 + div
 
 
@@ -360,9 +360,9 @@ def _grid_warp(pairs, sensor, pos, settings):
     over the film's sample positions (crop and border), interpolated bilinearly; the
     divergence is the interpolant's, so that the Jacobian is exactly that of the field used.
 
-    Why: the field costs its points per evaluation, and the stencil evaluates it three times
+    Why: the field costs its points per evaluation, and the stencil evaluates it four times
     per sample; the grid evaluates it once per node, (crop / g)^2 nodes for any sample count
-    (at 48^2, 16 spp and g 0.25: a third of the stencil's evaluations). The price is a
+    (at 48^2, 16 spp and g 0.25: a quarter of the stencil's evaluations). The price is a
     bias: the interpolant differs from the field at a silhouette, where the field has a kink
     (its weights' |f|), by O(g). Measured on the distorted sphere of
     ``mitsdf_studies.distorted_derivatives`` (32^2): -4.2%, -2.1%, -0.9%, -0.3% from the
@@ -400,23 +400,23 @@ def _grid_warp(pairs, sensor, pos, settings):
 
 
 def _stencil(n, h):
-    """The evaluations of n samples at u, u + h ex and u + h ey in one wide array
-    (offset-major: i n + s for offset i of sample s): each one's sample and offset."""
-    k = dr.arange(mi.UInt32, 3 * n)
+    """The evaluations of n samples at +-h along each axis in one wide array (offset-major:
+    i n + s for offset i of sample s): each one's sample and offset."""
+    k = dr.arange(mi.UInt32, 4 * n)
     which = k // n
-    return k % n, mi.Vector2f(dr.select(which == 1, h, 0.0), dr.select(which == 2, h, 0.0))
+    a = dr.select(which == 0, h, dr.select(which == 1, -h, 0.0))
+    b = dr.select(which == 2, h, dr.select(which == 3, -h, 0.0))
+    return k % n, mi.Vector2f(a, b)
 
 
-def _value_and_divergence(V3, n, h):
-    """The field at the sample, the first of the three evaluations of ``_stencil``, and its
-    divergence by forward differences. Why three and not the four of central differences
-    (whose mean was the field used): the field is most of the warp's cost, and with h a
-    fiftieth of a pixel the one-sided difference's O(h) moved no measured derivative: on
-    ``mitsdf_studies.warp_trade``'s workload at 8, 12 and 16 points 625.7, 617.8, 617.7
-    against 626.1, 617.8, 617.9 with four (finite differences 609.2), at 0.75 of the
-    warp's time (x3.11 the plain gradient render at 16 points, against x4.14, interleaved)."""
-    p = [_gather(V3, dr.arange(mi.UInt32, n) + i * n) for i in range(3)]
-    return p[0], ((p[1].x - p[0].x) + (p[2].y - p[0].y)) / h
+def _mean_and_divergence(V4, n, h):
+    """The field used, the mean of the four evaluations of ``_stencil``, and its divergence by
+    their central differences. Why the mean rather than a fifth evaluation at the sample:
+    both it and the differences are within O(h^2) of the field at the sample and its
+    divergence, so the Jacobian stays that of the field used to the same order as with five,
+    at four fifths of the cost (the field is most of the warp's)."""
+    p = [_gather(V4, dr.arange(mi.UInt32, n) + i * n) for i in range(4)]
+    return 0.25 * (p[0] + p[1] + p[2] + p[3]), ((p[0].x - p[1].x) + (p[2].y - p[3].y)) / (2.0 * h)
 
 
 class _Part:
@@ -491,7 +491,7 @@ def _direction_warp(integ, pairs, si, si_att, d, dist, infinite, moving_d=None):
     moving = None if moving_d is None else (o_att, moving_d(o_att, o4, d4, dist4, inf4))
     V4 = _field(pairs, ray4, (zero, zero), (e1_4, e2_4), integ.settings.warp_points, eps,
                 moving, 1.0 / (K_EM * eps) ** 3, integ.settings.warp_refine, NEAR)
-    V, div = _value_and_divergence(V4, n, H_EM)
+    V, div = _mean_and_divergence(V4, n, H_EM)
     return V.x * e1 + V.y * e2, 1.0 + div
 
 
