@@ -279,10 +279,15 @@ def targets(r):
         cost = r["warp"]["interleaved"]["ratio"]
     if cost is not None:
         values["warp gradient / plain gradient, cheapest setting within 2% error"] = cost
-    if "interleaved_default" in r["warp"]:
-        values["warp gradient / plain gradient at the default settings"] = (
-            r["warp"]["interleaved_default"]["ratio"])
     default = [row for row in r["warp"]["rows"] if row.get("default")]
+    if default:
+        # The table's own timings (each setting's renders after their warm-up), not the
+        # interleaved ones: beside the default's renders the plain ones ran twice as slow
+        # (19.4 against 9.2 ms forward on 2026-12-25), which halved that ratio.
+        plain = next(row for row in r["warp"]["rows"] if not row["warp"])
+        values["warp gradient / plain gradient at the default settings"] = (
+            (default[0]["forward_ms"] + default[0]["reverse_ms"])
+            / (plain["forward_ms"] + plain["reverse_ms"]))
     if default:
         values["warp error at the default settings"] = default[0]["rel_error"]
     values["distorted sphere derivatives (beta, alpha, radius), largest error vs FD"] = max(

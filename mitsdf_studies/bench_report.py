@@ -136,6 +136,18 @@ def missed(r):
                      + _kernels(p, "sdf_soft", "analytic_soft") + TRACED_IN_PYTHON)
     wc = t.get("warp gradient / plain gradient, cheapest setting within 2% error")
     we = t.get("warp error at the default settings")
+    wd = t.get("warp gradient / plain gradient at the default settings")
+    if wd and not wd["met"]:
+        notes.append(
+            f"- The warp at its defaults costs x{wd['value']:.2f} the plain gradient render "
+            "(target <= 4; the table's row): each sample evaluates the field at four film "
+            "positions (its mean and, for the divergence, central differences), each of "
+            "the 16 points a distance, a gradient and a three-distance Newton step. Three "
+            "positions (forward differences) cost a quarter less and held on this workload, "
+            "but moved an `sdf_grid`'s data derivative 12% from finite differences "
+            "(tests/test_sdf_grid.py test04): near a silhouette the field varies within a "
+            "fraction of a pixel. Fewer points trade error (the table); `warp_grid` trades a "
+            "bias of O(g).")
     if (wc and not wc["met"]) or (we and not we["met"]):
         wt = r["warp"]
         cost = f"x{wc['value']:.1f}" if wc else "more than x4"
@@ -288,8 +300,11 @@ def write_report(r, out):
                  f"{row['forward_ms']:.1f}", f"{row['reverse_ms']:.1f}",
                  f"{0.5 * (row['forward_ms'] + row['reverse_ms']) / base:.1f}"]
         lines.append("| " + " | ".join(f"{b}{c}{b}" for c in cells) + " |")
-    for key, what in (("interleaved", "The cheapest setting within 2%"),
-                      ("interleaved_default", "The default setting")):
+    for key, what, note in (
+            ("interleaved", "The cheapest setting within 2%", "the target's value"),
+            ("interleaved_default", "The default setting",
+             "not the target's: beside these renders the plain ones ran slower than in the "
+             "table, so its target reads the table's row")):
         il = wt.get(key)
         if il:
             st, ms = il["setting"], il["ms"]
@@ -297,8 +312,7 @@ def write_report(r, out):
                       f"{st['epsilon']:g}, grid {st['grid']:g}) timed again with the plain "
                       f"gradient renders, runs interleaved: forward {ms['warp forward']:.1f} ms "
                       f"against {ms['plain forward']:.1f}, reverse {ms['warp reverse']:.1f} "
-                      f"against {ms['plain reverse']:.1f}: x{il['ratio']:.2f} (the target's "
-                      "value)."]
+                      f"against {ms['plain reverse']:.1f}: x{il['ratio']:.2f} ({note})."]
     dd = r.get("distorted")
     if dd:
         lines += ["", f"## Derivatives on a distorted shape ({dd['res']}^2, sdf_path depth 2, "
