@@ -257,13 +257,16 @@ class TreeCore:
                 "t": np.where(count > 0, t, 0.0).astype(np.float32)}
 
     def _smallest(self, points):
-        """The smallest child value at ``points`` (NumPy (M, 3)), by the hard walk."""
+        """The smallest child value at ``points`` (NumPy (M, 3)), by the hard walk from the
+        bucket's bound, as ``distance`` takes a hard union (from +inf it walked the document
+        order's prefix: 0.77 s at 4096 children's 175,616 cells, 0.23 s so)."""
         Pd = {name: kernel_data.from_numpy(mi.Float, np.asarray(v, np.float32).ravel())
               for name, _, v in self.spec() if name != "smoothness"}
+        tree = self._tree()
         with dr.suspend_grad():
             x = mi.Vector3f(*(kernel_data.from_numpy(mi.Float, points[:, a].astype(np.float32))
                               for a in range(3)))
-            v = self._fold(x, Pd, self._tree(), mi.Float(dr.inf), None, False, [], False)[0]
+            v = self._fold(x, Pd, tree, self._upper(x, Pd, tree), None, False, [], False)[0]
             return v.numpy().astype(np.float64)
 
     # ---- what the record is made of ------------------------------------------------------
