@@ -122,7 +122,7 @@ def has_gradients(record):
     its children's when the record is made: at load and at each ``params.update()`` that
     touches a child (which makes a new record), Mitsuba's contract for edits, gradients
     enabled included. Checking 4096 children's 45,000 values (200,000 leaf arrays) took 60 ms
-    per query (``docs/bench/metaballs.md``)."""
+    per query (cProfile of one ``ray_intersect`` of 4096 metaballs, 2026-12-25)."""
     if record.own_sources is not None:
         watched = (*record.own_sources.values(), *record.grad_children)
         return bool(watched) and dr.grad_enabled(*watched)
