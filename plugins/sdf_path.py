@@ -53,6 +53,7 @@ import mitsuba as mi
 
 from mitsdf.diff import warp
 from mitsdf.platform.props import read_bool, read_int, reject_unknown
+from mitsdf.shapes.shape_record import attached_once
 from mitsdf.trace import dispatch, query
 from mitsdf.trace.tracer_props import (TRACER_PROPERTIES, TRACER_TABLE_ROWS,
                                        read_tracer_settings)
@@ -121,10 +122,15 @@ class SDFPath(warp.WarpedRBIntegrator):
         return ~query.ray_test(scene, ray, active, self.settings)
 
     # ---- RBIntegrator (derivative renders: warp.WarpedRBIntegrator) ------------------------
-    @dr.syntax
     def sample(self, mode, scene, sampler, ray, δL, state_in, active, **kwargs):
         """See ``mi.ad.integrators.common.ADIntegrator.sample``: ``prb``'s loop, with the scene
-        query of mitsdf in place of the native one."""
+        query of mitsdf in place of the native one. The shapes' attached records are made
+        before the loop, whose replay traverses them (``shape_record.attached_once``)."""
+        with attached_once([s.record for s in query.sdf_shapes(scene)], mode):
+            return self._sample(mode, scene, sampler, ray, δL, state_in, active)
+
+    @dr.syntax
+    def _sample(self, mode, scene, sampler, ray, δL, state_in, active):
         primal = mode == dr.ADMode.Primal
         hide = self.hide_emitters
         valid_background = (not hide) and scene.environment() is not None

@@ -166,3 +166,45 @@ def test02_the_rule_catches_wrong_gradients(example):
     assert not agrees([1.3 * x for x in ad], fd, integrator, scale), (ad, fd)
     plain, _ = derivatives(shapes, key, integrator, mode, warp=False)
     assert not agrees(plain, fd, integrator, scale), (plain, fd)
+
+
+
+def _metaballs(n_side=4, spacing=0.22, radius=0.13, smoothness=0.1):
+    """A smooth union of n_side^3 spheres on a grid (64: traced as data, through the cell
+    lists and the hierarchy of ``composite_tree``), centred at the origin."""
+    d = {"type": "sdf_union", "smoothness": smoothness}
+    g = (np.arange(n_side) - 0.5 * (n_side - 1)) * spacing
+    for i, (x, y, z) in enumerate((x, y, z) for z in g for y in g for x in g):
+        d[f"c{i}"] = {"type": "sdf_sphere", "radius": radius * (1.0 + 0.1 * ((i * 7) % 3)),
+                      "center": [float(x), float(y), float(z)]}
+    return d
+
+
+def _path_derivative(mode, wide, key="s0.child60.radius"):
+    """d sum(image W) / d ``key`` of a 64-child union beside a sphere (their boxes
+    overlapping) under ``sdf_path`` (depth 2, no warp: the replay's loop), the union traced
+    as data (``wide``) or unrolled (``composite_tree.WIDE_MIN`` raised meanwhile)."""
+    from mitsdf.shapes import composite_tree
+    shapes = [_metaballs(), {"type": "sdf_sphere", "radius": 0.3, "center": [0.55, 0.1, 0.1]}]
+    before = composite_tree.WIDE_MIN
+    composite_tree.WIDE_MIN = 64 if wide else 10 ** 6
+    try:      # for the whole derivative: each params.update() makes the record again
+        s = scene(shapes, "sdf_path", False, 8)
+        assert (s.shapes()[0].record.stacked is not None) == wide
+        fn = image_derivatives.forward if mode == "forward" else image_derivatives.reverse
+        return fn(s, key, image_derivatives.weights(RES), 5)
+    finally:
+        composite_tree.WIDE_MIN = before
+
+
+@pytest.mark.parametrize("mode", ["forward", "reverse"])
+def test03_a_wide_unions_child_in_sdf_paths_loop(mode):
+    """A child's parameter of a union traced as data, differentiated inside ``sdf_path``'s
+    loop (its replay): the derivative of the unrolled fold, which shares none of the data
+    path's code (the walks, the cell lists, the blend slots). Both modes failed before
+    ``shape_record.attached_once``: the stacked values' concatenation was made inside the
+    loop and its adjoint read a gradient accumulated there ("remains dirty")."""
+    wide, unrolled = _path_derivative(mode, True), _path_derivative(mode, False)
+    print(mode, wide, unrolled)
+    assert abs(wide) > 0.5
+    assert wide == pytest.approx(unrolled, rel=1e-3)

@@ -19,6 +19,7 @@ Conventions: ``q`` is the centred local point, (inverse of to_world)(p) - center
 in that frame: ("box", lo, hi) or ("slab", unit normal, lo, hi).
 """
 
+import contextlib
 import math
 import re
 from dataclasses import dataclass, replace
@@ -152,7 +153,11 @@ def attached(record):
     docstring), or None where no source has gradients enabled (nor under
     ``dr.suspend_grad``): the primal path never makes one. Bounds stay detached (they only
     clip the detached march), and so do the Lipschitz factors (a child's conversion to its
-    parent's units included: ``mitsdf.shapes.composite``)."""
+    parent's units included: ``mitsdf.shapes.composite``). Within ``attached_once``, the
+    one made there."""
+    for made in reversed(_once):
+        if id(record) in made:
+            return made[id(record)][1]
     if not has_gradients(record):
         return None
     src = record.sources
@@ -169,6 +174,41 @@ def attached(record):
         return out
 
     return replace(record, params=attach(record.params), values=attach(record.values))
+
+
+
+_once = []     # attached_once's scopes: {id(record): (record, its attached record)}
+
+
+@contextlib.contextmanager
+def attached_once(records, mode):
+    """Within it, ``attached(r)`` of each of ``records`` is one record made here, before the
+    caller's loop: for derivative renders whose AD traversal runs inside a symbolic loop
+    (``sdf_path``'s replay; ``mode`` its ``dr.ADMode``, nothing done for ``Primal``).
+
+    Why: a value made inside the loop whose adjoint reads a gradient accumulated in the
+    same traversal cannot be evaluated there ("remains dirty despite an attempt to evaluate
+    it"): the stacked values of a wide union (``composite_tree``) are a concatenation, whose
+    adjoint gathers what the children's gathers scatter-added (reverse mode), and whose
+    derivative is gathered from (forward). Made outside, reverse mode's traversal is
+    postponed to the loop's end where it reaches them (Dr.Jit's isolation of loops); forward
+    mode may not cross their edges inside the loop (``ad_traverse`` refuses), so their
+    derivatives are propagated here, first, and their edges cleared."""
+    if mode == dr.ADMode.Primal:
+        yield
+        return
+    with dr.resume_grad():
+        made = {id(r): (r, attached(r)) for r in records}
+        if mode == dr.ADMode.Forward:
+            values = [v for _, a in made.values() if a is not None
+                      for v in (*a.params.values(), *a.values.values()) if dr.grad_enabled(v)]
+            if values:
+                dr.forward_to(*values, flags=dr.ADFlag.ClearEdges | dr.ADFlag.AllowNoGrad)
+    _once.append(made)
+    try:
+        yield
+    finally:
+        _once.pop()
 
 
 def widened(record, width):
