@@ -86,21 +86,24 @@ def union(c, r, k=K, bsdf=None):
     return d
 
 
-def scene(shape, res=128):
+def scene(shape, res=128, scale=1.0):
+    """The union ``shape`` seen from a camera ``scale`` times as far (for a ball of radius
+    ``scale``)."""
     return mi.load_dict({
         "type": "scene",
         "sensor": {"type": "perspective", "fov": 40,
-                   "to_world": T().look_at(origin=[0, 0.4, 3.6], target=[0, 0, 0], up=[0, 1, 0]),
+                   "to_world": T().look_at(origin=[0, 0.4 * scale, 3.6 * scale],
+                                           target=[0, 0, 0], up=[0, 1, 0]),
                    "film": {"type": "hdrfilm", "width": res, "height": res,
                             "rfilter": {"type": "box"}}},
         "light": {"type": "directional", "direction": [-0.4, -1.0, -0.6], "irradiance": 2.5},
         "blob": shape}, parallel=False)
 
 
-def first_frame(shape, integrator):
+def first_frame(shape, integrator, scale=1.0):
     """(seconds to load, seconds to the first image, the scene, the kernels' operations)."""
     t0 = time.perf_counter()
-    s = scene(shape)
+    s = scene(shape, scale=scale)
     t1 = time.perf_counter()
     dr.kernel_history_clear()
     with dr.scoped_set_flag(dr.JitFlag.KernelHistory, True):
@@ -110,11 +113,26 @@ def first_frame(shape, integrator):
     return t1 - t0, time.perf_counter() - t1, s, ops
 
 
+def same_radius(n):
+    """n spheres of the radius they have at 64 (0.6 / 4) in a ball (n / 64)^(1/3) as wide, and
+    that scale: at smoothness K, the scene of the row 'n, k scaled' scaled by it (smin(s a,
+    s b, s k) = s smin(a, b, k), the camera as far in proportion): the same image."""
+    c, r = spheres(n)
+    g = (n / 64) ** (1 / 3)
+    return c * g, r * g, g
+
+
 def rows(counts, runs, integrator):
+    """Each case (name, N, order, k[, "same radius"]) loaded and its first frame timed, then
+    the frames of all timed interleaved."""
     out, scenes = [], {}
-    for name, n, order, k in counts:
+    for name, n, order, k, *how in counts:
         progress(f"metaballs: {name}")
-        load, first, s, ops = first_frame(union(*spheres(n, order=order), k=k), integrator)
+        if how:
+            c, r, g = same_radius(n)
+            load, first, s, ops = first_frame(union(c, r, k=k), integrator, scale=g)
+        else:
+            load, first, s, ops = first_frame(union(*spheres(n, order=order), k=k), integrator)
         scenes[name] = s
         out.append({"case": name, "n": n, "k": k, "load_s": load, "first_frame_s": first,
                     "operations": ops})
@@ -292,7 +310,10 @@ def report(main, threshold, big, argv):
              "(0.04 (64 / N)^(1/3)): at a fixed smoothness 0.04 the spheres shrink below the "
              "blend's width as N grows (radius 0.0375 at 4096), so the number of children "
              "within the blend of a point, all of which an exact left fold must visit, grows "
-             "with N; with k scaled it stays that of 64.", "",
+             "with N; with k scaled it stays that of 64. The row 'radius of 64' keeps the "
+             "spheres at the radius they have at 64 (0.15) in a ball 2.52 as wide, at "
+             "smoothness 0.04, the camera as far in proportion: the scene of '4096, k scaled' "
+             "scaled by 2.52 (smin(s a, s b, s k) = s smin(a, b, k)), i.e. the same image.", "",
              "| case | N | k | load s | first frame s | frame ms | x of 64 | kernel ops |",
              "|---|---:|---:|---:|---:|---:|---:|---:|"]
     base = by["64"]["frame_ms"]
@@ -377,6 +398,9 @@ def main(argv=None):
                     help="print the children the exact value depends on per point (no files)")
     ap.add_argument("--bands", action="store_true",
                     help="print one field evaluation's time for several windows (no files)")
+    ap.add_argument("--same-radius", action="store_true",
+                    help="print the rows 64, 4096 k scaled and 4096 at the radius of 64 "
+                         "(no files)")
     ap.add_argument("--causes-only", action="store_true",
                     help="print the steps and evaluation table only (no files)")
     args = ap.parse_args(argv)
@@ -395,6 +419,13 @@ def main(argv=None):
                           [(4.0, 16.0), (4.0,), (16.0,), (1.0, 4.0, 16.0), ()], args.runs)
         print(json.dumps(rows_, indent=1))
         return
+    if args.same_radius:
+        integrator = mi.load_dict({"type": "sdf_phong", "shadows": "hard"})
+        print(json.dumps(rows([("64", 64, "morton", K),
+                               ("4096, k scaled", 4096, "morton", scaled_k(4096)),
+                               ("4096, radius of 64", 4096, "morton", K, "same radius")],
+                              args.runs, integrator), indent=1))
+        return
     if args.causes_only:
         causes = cause_rows([("64", 64, K), ("4096", 4096, K),
                              ("4096, k scaled", 4096, scaled_k(4096))], args.runs)
@@ -406,7 +437,8 @@ def main(argv=None):
     main_rows = rows([("64", 64, "morton", K), ("256", 256, "morton", K),
                       ("1024", 1024, "morton", K), ("4096", 4096, "morton", K),
                       ("4096, random order", 4096, "random", K)]
-                     + [(f"{n}, k scaled", n, "morton", scaled_k(n)) for n in (256, 1024, 4096)],
+                     + [(f"{n}, k scaled", n, "morton", scaled_k(n)) for n in (256, 1024, 4096)]
+                     + [("4096, radius of 64", 4096, "morton", K, "same radius")],
                      args.runs, integrator)
     threshold = threshold_rows([16, 32, 64, 128], args.runs, integrator)
     causes = cause_rows([("64", 64, K), ("4096", 4096, K), ("4096, k scaled", 4096, scaled_k(4096))],

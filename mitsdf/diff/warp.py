@@ -27,7 +27,12 @@ and its motion is mapped
 to the film through the camera Jacobian (finite differences of the sensor's rays: perspective
 and orthographic alike). V = sum w_k du_k / (W0 + sum w_k). At a silhouette the weights
 concentrate at the grazing point, where v is the silhouette's motion (a bias of order E / R
-relative, R the curvature radius; E the tracer setting ``warp_epsilon``). The field used is
+relative, R the curvature radius; E the tracer setting ``warp_epsilon``), averaged over the
+peak's width: larger where v itself varies within it. Measured (2026-12-25): a corner child's
+radius of a 64-sphere smooth union (``tests/test_combined_gradients._metaballs``, child 63,
+where the child starts to bulge out of the blend, the image derivative growing tenfold within
++-0.02 of the radius) -11.0 +- 0.6 at E 1e-2 against finite differences of -5 to -7 as h -> 0;
+-5.7 +- 2.3 at E 3e-3 (noisier). The field used is
 the mean of this construction at u +- h ex and u +- h ey (h = ``H_DIV`` pixels), and div V
 the central differences of the same four evaluations; or, with the tracer setting
 ``warp_grid`` g > 0, its bilinear interpolant from the nodes of a film grid of spacing g
