@@ -208,3 +208,22 @@ def test03_a_wide_unions_child_in_sdf_paths_loop(mode):
     print(mode, wide, unrolled)
     assert abs(wide) > 0.5
     assert wide == pytest.approx(unrolled, rel=1e-3)
+
+
+@pytest.mark.parametrize("key,mode", [("s0.child60.radius", "forward"), ("s1.radius", "reverse")],
+                         ids=["child_forward", "sphere_reverse"])
+def test04_a_wide_union_beside_a_sphere_under_the_warp(key, mode):
+    """Silhouette derivatives (``sdf_phong``, warp) of a 64-child union beside a sphere whose
+    box overlaps its box: a child's radius (through the blend slots, the union's outline)
+    and the sphere's, against finite differences; without the warp they do not agree.
+    Finite differences at h 0.02, 0.01 and 0.005 (1024 spp) agree within 6% for both (not for
+    every child: see ``mitsdf.diff.warp``'s measured bias where a child bulges out of the
+    blend). ``sdf_path`` under the warp is left to test03's loop and test01's small unions:
+    its three fields evaluate a wide union at every point (100 s per render here)."""
+    shapes = [_metaballs(), {"type": "sdf_sphere", "radius": 0.3, "center": [0.55, 0.1, 0.1]}]
+    ad, fd = derivatives(shapes, key, "sdf_phong", mode)
+    scale = _scale(shapes, "sdf_phong")
+    print(f"{key} {mode}: AD {np.round(ad, 3)}, FD {np.round(fd, 3)}, scale {scale:.1f}")
+    assert agrees(ad, fd, "sdf_phong", scale), (ad, fd, scale)
+    plain, _ = derivatives(shapes, key, "sdf_phong", mode, warp=False)
+    assert not agrees(plain, fd, "sdf_phong", scale), (plain, fd)
