@@ -162,6 +162,11 @@ class SDFPhong(warp.WarpedRBIntegrator):
         bsdf = dispatch.SceneCalls(scene).bsdf(si)
         ctx = mi.BSDFContext()
         L = self._ambient.eval(si.wavelengths) * bsdf.eval_diffuse_reflectance(si, hit)
+        # Where the shadows' test runs kernels of its own (the marches it meets, packed:
+        # ``query.defers_shadow_marches``), what comes after it is evaluated first, or each
+        # of its kernels would trace the primary rays again. Not with gradients (replays).
+        defer = (self.shadows != "none" and not dr.grad_enabled(si.p, si.n, ray.o, ray.d)
+                 and query.defers_shadow_marches(scene, self.settings, self.shadows == "soft"))
         for emitter in scene.emitters():
             if emitter.is_environment():
                 continue
@@ -170,6 +175,8 @@ class SDFPhong(warp.WarpedRBIntegrator):
             f = bsdf.eval(ctx, si, si.to_local(ds.d), lit)
             # No shadow ray where the BSDF or the light gives nothing (the far side of a shape).
             lit &= dr.any(mi.unpolarized_spectrum(f * radiance) > 0)
+            if defer:
+                dr.eval(si, steps, L, ds, f, radiance, lit)
             L += dr.select(lit, f * radiance * self.shadow(scene, si, ds, lit), 0.0)
         background = self.background(scene, ray)
         L = dr.select(hit, L, background)

@@ -156,3 +156,39 @@ def test06_traced_overlapping_row_matches_the_per_shape_path(rng, per_shape):
     for k in ("t", "blocked", "shadow"):
         assert np.array_equal(each[k], broad[k]), k
     assert np.isfinite(broad["t"]).sum() > 1000
+
+
+def test07_deferred_marches_find_what_the_walk_finds(rng, per_shape, monkeypatch):
+    """Shadow rays among closed-form and marched (distorted) spheres, overlapping, rays from
+    inside several boxes: the walks that defer the marched shapes' visits to a packed list
+    (``broad_phase.DEFER_PER_RAY``; 0.01: the list overflows, those rays walked again) block
+    exactly the rays, and give bit for bit the penumbra factors, that the walks marching them
+    in place give, and the per-shape path."""
+    from mitsdf.trace import broad_phase
+    centres = rng.uniform(-0.6, 0.6, (24, 3))
+    d = {"type": "scene"}
+    for i, c in enumerate(centres):
+        d[f"s{i:03d}"] = {"type": "sdf_sphere", "center": c.tolist(), "radius": 0.3}
+        if i % 3 == 0:
+            d[f"s{i:03d}"].update(distort_alpha=12.0, distort_beta=0.02)
+    scene = mi.load_dict(d)
+    o, dirs = rays_at(rng, 20000, np.zeros(3), 1.0, 3.0)
+    short = to_ray(o, dirs, 2.5)
+
+    def both():
+        return (np.array(mitsdf.ray_test(scene, short)),
+                np.array(mitsdf.soft_shadow(scene, short, 8.0, 96)))
+
+    got = {}
+    per_shape(False)
+    got["each"] = both()
+    per_shape(True)
+    for n in (0, 0.01, broad_phase.DEFER_PER_RAY):
+        monkeypatch.setattr(broad_phase, "DEFER_PER_RAY", n)
+        got[n] = both()
+    blocked, factor = got["each"]
+    assert 2000 < blocked.sum() < len(o) - 2000
+    assert ((factor > 0.01) & (factor < 0.99)).sum() > 1000     # penumbrae, not only 0 and 1
+    for k, (b, f) in got.items():
+        assert np.array_equal(b, blocked), k
+        assert np.array_equal(f, factor), k

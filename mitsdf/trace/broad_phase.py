@@ -26,6 +26,14 @@ The arrays are NumPy and become Dr.Jit arrays at each walk (see ``mitsdf.shapes.
 inputs' order); their sizes depend only on the number of shapes, so an edit compiles nothing.
 
 Shapes bounded by slabs (distorted planes) have no box: the query traces them for every ray.
+
+Hard shadows outside symbolic code (``sdf_phong``'s, ``mitsdf.ray_test``'s; not inside
+``sdf_path``'s loop, nor while a frozen function records) walk once with the closed-form shapes
+tested in place and the marched shapes' visits written to a list, then march the list packed,
+one pair per lane (``BroadPhase._deferred_blocked``: the same pairs, the same traces). Measured
+(256^2, ``sdf_phong`` hard shadows, 11 interleaved runs): 256 distorted spheres on a floor 38.3
+against 70.7 ms, 64 of them 33.6 against 36.0; 64 spheres of which every fourth distorted
+(``mitsdf_studies.speed_gaps``) 22.8 against 24.3 (25 runs), the analytic peer 14.5.
 """
 
 import drjit as dr
@@ -45,6 +53,11 @@ def world_box(record, lo_key, hi_key):
     corners = np.array([[(hi if (k >> i) & 1 else lo)[i] for i in range(3)] for k in range(8)])
     world = (corners + c) @ m[:3, :3].T + m[:3, 3]
     return world.min(axis=0), world.max(axis=0)
+
+
+# Visits of marched shapes that the shadow rays' walk may defer to a packed list, per ray on
+# average (``BroadPhase._deferred_blocked``; 0: none, every march in the walk).
+DEFER_PER_RAY = 4
 
 
 class Hierarchy:
@@ -154,8 +167,9 @@ class BroadPhase:
         return self._walk(self.tree, ray, lambda s: s[0], march, state, active)
 
     def blocked(self, ray, settings, blocked, active):
-        """Whether a shape of the table blocks ``ray`` within (0, ray.maxt)."""
-        def march(k, rec, state, mine):
+        """Whether a shape of the table blocks ``ray`` within (0, ray.maxt). Outside symbolic
+        code, the marched families' visits are deferred (``_deferred``)."""
+        def march(k, rec, state, mine, ray=ray):
             blocked, = state
             return (blocked | shape_trace.trace(rec, ray, settings, ray.maxt,
                                                 mine & ~blocked).hit,)
@@ -163,12 +177,102 @@ class BroadPhase:
         state = (blocked,)
         for i in self.slabs:
             state = march(i, self.table.records[i], state, active)
+        marched = self.deferred(settings)
+        if marched:
+            return self._deferred(self.tree, ray, march, state[0], active, marched,
+                                  lambda b: dr.select(b, -1.0, ray.maxt), lambda b: ~b,
+                                  lambda b, r, hit: dr.scatter(b, True, r, hit))
         return self._walk(self.tree, ray, lambda s: dr.select(s[0], -1.0, ray.maxt), march,
                           state, active)[0]
 
+    def deferred(self, settings, soft=False):
+        """The families whose visits ``blocked`` (``soft``: ``soft_shadow``) defers
+        (``_deferred``): the marched ones, outside symbolic code and frozen functions (which
+        cannot evaluate in between); empty: none."""
+        if (DEFER_PER_RAY <= 0 or dr.flag(dr.JitFlag.SymbolicScope)
+                or dr.flag(dr.JitFlag.FreezingScope)):
+            return []
+        return [f for f in self.boxed if not self._closed(f, settings, soft)]
+
+    def _closed(self, f, settings, soft=False):
+        """Whether family f's shadow test is a closed form (``shape_trace.trace``, or its
+        ``soft_shadow``'s penumbra)."""
+        record = self.table.families[f].record
+        return (record.penumbra if soft else record.exact) is not None and settings.closed_form
+
+    def _deferred(self, tree, ray, march, value, active, marched, t_max, going, merge):
+        """The walk of ``tree`` with the visits of the ``marched`` families written to a list of
+        (ray, shape) pairs, marched afterwards in a kernel of their own, the pairs packed:
+        ``blocked``'s and ``soft_shadow``'s, whose ``value`` (blocked; the penumbra factor) a
+        shape's ``march(k, record, (value,), lanes)`` updates, in any order (an or, a min).
+        ``t_max(value)`` and ``going(value)`` as in their walks; ``merge(value, r, new)``
+        writes a pair's result into its ray r.
+
+        Why: a march inside the walk runs, for its packet of lanes, as long as its longest
+        lane; the shadow rays that meet a marched shape are few and scattered (64 spheres on
+        a floor, every fourth distorted, 256^2: 10,619 marches of 8.3 steps among 65,536
+        rays, beside 87,670 closed-form visits), so the packets marched mostly idle lanes.
+        The result is the same: each pair is traced by the same ``march``, and the value does
+        not depend on the order of the shapes. A pair is dropped where its ray's value is done
+        (``going``); where the list is full (``DEFER_PER_RAY`` pairs per ray on average), the
+        rays that lost a pair are walked again as before."""
+        m = max(dr.width(ray.o), dr.width(ray.maxt), dr.width(active), dr.width(value))
+        cap = max(1, int(DEFER_PER_RAY * m))
+        count = dr.zeros(mi.UInt32, 1)
+        pair_ray, pair_shape = dr.zeros(mi.UInt32, cap), dr.zeros(mi.UInt32, cap)
+        lane = dr.arange(mi.UInt32, m)
+        cap_v = dr.opaque(mi.UInt32, cap)    # not a literal: one kernel for any film size
+        closed = [f for f in self.boxed if f not in marched]
+        family_of, _ = self.table.indices()
+
+        def visit(k, state, lanes):
+            value, lost = state
+            fam = dr.gather(mi.UInt32, family_of, k, lanes)
+            want = dr.zeros(mi.Bool, 1)
+            for f in marched:
+                want |= fam == f
+            want &= lanes & going(value)
+            slot = dr.scatter_inc(count, mi.UInt32(0), want)
+            kept = want & (slot < cap_v)
+            dr.scatter(pair_ray, lane, slot, kept)
+            dr.scatter(pair_shape, k, slot, kept)
+            for mine, rec in self._records(k, lanes, closed):
+                value, = march(k, rec, (value,), mine)
+            return value, lost | (want & ~kept)
+
+        value, lost = tree.walk(ray, lambda s: t_max(s[0]), visit,
+                                (type(value)(value), dr.zeros(mi.Bool, m)), active)
+        value = value | dr.zeros(mi.Bool, m) if isinstance(value, mi.Bool) else \
+            value + dr.zeros(mi.Float, m)
+        # The rays too, in the same kernel: gathered below, an unevaluated one would be
+        # evaluated on its own, component by component, each recomputing what it depends on.
+        dr.eval(value, lost, count, pair_ray, pair_shape, ray.o, ray.d, ray.maxt, ray.time)
+        total = int(count[0])
+        n = min(total, cap)
+        if n:
+            j = dr.arange(mi.UInt32, n)
+            r = dr.gather(mi.UInt32, pair_ray, j)
+            k = dr.gather(mi.UInt32, pair_shape, j)
+            on = going(dr.gather(type(value), value, r))
+
+            def at(v):
+                return v if dr.width(v) == 1 else dr.gather(type(v), v, r)
+
+            ray_r = mi.Ray3f(at(ray.o), at(ray.d), at(mi.Float(ray.maxt)),
+                             at(mi.Float(ray.time)), at(ray.wavelengths))
+            new = dr.zeros(mi.Bool, n) if isinstance(value, mi.Bool) else dr.full(mi.Float, 1.0, n)
+            for mine, rec in self._records(k, on, marched):
+                new, = march(k, rec, (new,), mine, ray_r)
+            merge(value, r, new)
+        if total > cap:
+            value = self._walk(tree, ray, lambda s: t_max(s[0]), march, (value,),
+                               active & lost & going(value))[0]
+        return value
+
     def soft_shadow(self, ray, k_sharp, max_steps, settings, factor, active):
-        """The darkest penumbra factor of the table's shapes along ``ray`` (0: blocked)."""
-        def march(k, rec, state, mine):
+        """The darkest penumbra factor of the table's shapes along ``ray`` (0: blocked).
+        Outside symbolic code, the marched families' visits are deferred (``_deferred``)."""
+        def march(k, rec, state, mine, ray=ray):
             factor, = state
             f, _ = shape_trace.soft_shadow(rec, ray, ray.maxt, k_sharp, max_steps, settings,
                                            mine & (factor > 0))
@@ -177,6 +281,12 @@ class BroadPhase:
         state = (factor,)
         for i in self.slabs:
             state = march(i, self.table.records[i], state, active)
+        marched = self.deferred(settings, soft=True)
+        if marched:
+            return self._deferred(
+                self.shadow_tree, ray, march, state[0], active, marched,
+                lambda f: dr.select(f > 0, ray.maxt, -1.0), lambda f: f > 0,
+                lambda f, r, new: dr.scatter_reduce(dr.ReduceOp.Min, f, new, r))
         return self._walk(self.shadow_tree, ray, lambda s: dr.select(s[0] > 0, ray.maxt, -1.0),
                           march, state, active)[0]
 

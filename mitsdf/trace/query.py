@@ -334,6 +334,15 @@ def _shadow_query(scene, ray, active, settings, tracer_settings):
     return ray, active, settings, shapes, blocked
 
 
+def defers_shadow_marches(scene, settings=None, soft=False):
+    """Whether ``ray_test`` (``soft``: ``soft_shadow``) on this scene evaluates its walk in a
+    kernel of its own and then marches the shapes it met (``broad_phase.BroadPhase.deferred``):
+    a caller holding state for after the test evaluates that state first, or the test's
+    kernels recompute it."""
+    bp = broad_phase(sdf_shapes(scene))
+    return bp is not None and bool(bp.deferred(TracerSettings.make(settings), soft))
+
+
 def ray_test(scene, ray, active=True, settings=None, **tracer_settings):
     """Like ``scene.ray_test``: whether anything blocks ``ray`` within (0, ray.maxt)."""
     ray, active, settings, shapes, blocked = _shadow_query(scene, ray, active, settings,
