@@ -174,10 +174,26 @@ def test07_deferred_marches_find_what_the_walk_finds(rng, per_shape, monkeypatch
     scene = mi.load_dict(d)
     o, dirs = rays_at(rng, 20000, np.zeros(3), 1.0, 3.0)
     short = to_ray(o, dirs, 2.5)
+    # One origin for all rays (a width-1 origin, maxt and mask): the widest field decides.
+    start = np.array([0.1, -0.2, -3.0])
+    aim = rng.normal(size=(20000, 3)) * 0.4
+    toward = (aim - start) / np.linalg.norm(aim - start, axis=1, keepdims=True)
+    one = mi.Ray3f(mi.Point3f(*map(float, start)), to_ray(aim, toward).d, 3.0)
+    calls = {"deferred": 0, "walked again": 0}
+    deferred, walk = broad_phase.BroadPhase._deferred, broad_phase.BroadPhase._walk
+
+    def counted(name, fn):
+        def call(*a, **k):
+            calls[name] += 1
+            return fn(*a, **k)
+        return call
+
+    monkeypatch.setattr(broad_phase.BroadPhase, "_deferred", counted("deferred", deferred))
+    monkeypatch.setattr(broad_phase.BroadPhase, "_walk", counted("walked again", walk))
 
     def both():
-        return (np.array(mitsdf.ray_test(scene, short)),
-                np.array(mitsdf.soft_shadow(scene, short, 8.0, 96)))
+        return tuple(np.array(f) for ray in (short, one) for f in (
+            mitsdf.ray_test(scene, ray), mitsdf.soft_shadow(scene, ray, 8.0, 96)))
 
     got = {}
     per_shape(False)
@@ -185,10 +201,21 @@ def test07_deferred_marches_find_what_the_walk_finds(rng, per_shape, monkeypatch
     per_shape(True)
     for n in (0, 0.01, broad_phase.DEFER_PER_RAY):
         monkeypatch.setattr(broad_phase, "DEFER_PER_RAY", n)
+        before = dict(calls)
         got[n] = both()
-    blocked, factor = got["each"]
+        ran = {k: calls[k] - before[k] for k in calls}
+        # 0: the walk in place (both queries, both rays); else deferred, and walked again
+        # where the list overflowed: always at 0.01, not always at the default (the rays
+        # from one origin into the cluster meet more than 4 marched spheres on average).
+        if n == 0:
+            assert ran == {"deferred": 0, "walked again": 4}, ran
+        else:
+            assert ran["deferred"] == 4, ran
+            assert ran["walked again"] == 4 if n == 0.01 else ran["walked again"] < 4, (n, ran)
+    blocked, factor = got["each"][:2]
     assert 2000 < blocked.sum() < len(o) - 2000
     assert ((factor > 0.01) & (factor < 0.99)).sum() > 1000     # penumbrae, not only 0 and 1
-    for k, (b, f) in got.items():
-        assert np.array_equal(b, blocked), k
-        assert np.array_equal(f, factor), k
+    assert 2000 < got["each"][2].sum() < len(o) - 2000
+    for k, v in got.items():
+        for a, b in zip(v, got["each"]):
+            assert np.array_equal(a, b), k

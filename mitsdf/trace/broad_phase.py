@@ -216,7 +216,8 @@ class BroadPhase:
         not depend on the order of the shapes. A pair is dropped where its ray's value is done
         (``going``); where the list is full (``DEFER_PER_RAY`` pairs per ray on average), the
         rays that lost a pair are walked again as before."""
-        m = max(dr.width(ray.o), dr.width(ray.maxt), dr.width(active), dr.width(value))
+        m = max(dr.width(ray.o), dr.width(ray.d), dr.width(ray.maxt), dr.width(ray.time),
+                dr.width(ray.wavelengths), dr.width(active), dr.width(value))
         cap = max(1, int(DEFER_PER_RAY * m))
         count = dr.zeros(mi.UInt32, 1)
         pair_ray, pair_shape = dr.zeros(mi.UInt32, cap), dr.zeros(mi.UInt32, cap)
