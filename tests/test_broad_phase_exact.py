@@ -219,3 +219,35 @@ def test07_deferred_marches_find_what_the_walk_finds(rng, per_shape, monkeypatch
     for k, v in got.items():
         for a, b in zip(v, got["each"]):
             assert np.array_equal(a, b), k
+
+
+def test08_deferred_marches_of_rays_from_one_origin(per_shape, monkeypatch):
+    """Rays of one origin (width-1 origin, maxt and mask; ``mitsdf.ray_test`` accepts them)
+    into a row of marched spheres, a few rays each (pairs a large share of the rays): the
+    deferred walks find what the walks in place find (a width taken from the origin alone
+    gave every pair to ray 0)."""
+    from mitsdf.trace import broad_phase
+    xs = np.linspace(-1.4, 1.4, 8)
+    scene = mi.load_dict({"type": "scene", **{
+        f"s{i}": {"type": "sdf_sphere", "center": [float(x), 0.0, 0.0], "radius": 0.15,
+                  "distort_alpha": 12.0, "distort_beta": 0.02} for i, x in enumerate(xs)}})
+    aim = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]] + [[x, 0.0, 0.0] for x in xs]
+                   + [[x + 0.3, 0.1, 0.0] for x in xs[:-1]])
+    toward = aim - np.array([0.0, 0.0, -3.0])
+    toward /= np.linalg.norm(toward, axis=1, keepdims=True)
+    ray = mi.Ray3f(mi.Point3f(0.0, 0.0, -3.0), to_ray(aim, toward).d)
+    ray.maxt = mi.Float(5.0)
+    got = {}
+    per_shape(False)
+    got["each"] = (np.array(mitsdf.ray_test(scene, ray)),
+                   np.array(mitsdf.soft_shadow(scene, ray, 8.0, 96)))
+    per_shape(True)
+    for n in (0, broad_phase.DEFER_PER_RAY):
+        monkeypatch.setattr(broad_phase, "DEFER_PER_RAY", n)
+        got[n] = (np.array(mitsdf.ray_test(scene, ray)),
+                  np.array(mitsdf.soft_shadow(scene, ray, 8.0, 96)))
+    blocked = got["each"][0]
+    assert blocked[2:10].all() and not blocked[:2].any()
+    for k, (b, f) in got.items():
+        assert np.array_equal(b, blocked), k
+        assert np.array_equal(f, got["each"][1]), k
