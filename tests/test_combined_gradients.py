@@ -227,3 +227,33 @@ def test04_a_wide_union_beside_a_sphere_under_the_warp(key, mode):
     assert agrees(ad, fd, "sdf_phong", scale), (ad, fd, scale)
     plain, _ = derivatives(shapes, key, "sdf_phong", mode, warp=False)
     assert not agrees(plain, fd, "sdf_phong", scale), (plain, fd)
+
+
+@pytest.mark.parametrize("integrator,warp", [("sdf_path", False), ("sdf_path", True),
+                                             ("sdf_phong", True)],
+                         ids=["path_plain", "path_warp", "phong_warp"])   # flat phong: 0
+def test05_render_forward_of_a_derived_parameter(integrator, warp):
+    """``integrator.render_forward`` called directly, as Mitsuba documents it, with the
+    parameter a leaf and with it derived (params[key] = base + theta, theta's gradient set):
+    the same derivative. Under the warp the derived one was counted twice over (-6.5 against
+    -19.7, found by review: the warp's first traversal keeps its edges, and the records'
+    own traversal crossed them again); before ``attached_once`` it raised."""
+    def derivative(derived):
+        s = scene([{"type": "sdf_sphere", "radius": 0.5, "center": [0.0, 0.0, 0.0]}],
+                  integrator, warp, 4)
+        params = mi.traverse(s)
+        if derived:
+            theta = mi.Float(0.0)
+            dr.enable_grad(theta)
+            dr.set_grad(theta, 1.0)
+            params["s0.radius"] = mi.Float(params["s0.radius"]) + theta
+        else:
+            dr.enable_grad(params["s0.radius"])
+            dr.set_grad(params["s0.radius"], 1.0)
+        params.update()
+        image = s.integrator().render_forward(s, params, seed=3)
+        return float(np.sum(np.array(image, np.float64) * image_derivatives.weights(RES)))
+
+    leaf = derivative(False)
+    assert abs(leaf) > 1.0
+    assert derivative(True) == pytest.approx(leaf, rel=1e-5)

@@ -104,7 +104,7 @@ from mitsuba.ad.integrators.common import RBIntegrator, mis_weight
 from mitsdf.diff import film_derivative
 from mitsdf.platform.props import refuse_ignored_by_ad_render
 from mitsdf.shapes import bounds
-from mitsdf.shapes.shape_record import attached
+from mitsdf.shapes.shape_record import as_leaves, attached, attached_once, attached_values
 from mitsdf.trace import dispatch, query
 from mitsdf.trace.shape_trace import local_gradient
 
@@ -637,33 +637,42 @@ def render_forward(integ, scene, params, sensor, seed, spp):
     a traversal that clears its inputs would leave the differential phase below without
     the parameters' gradients (measured: the interior term vanished). The graphs it leaves
     behind are this function's own and die with it."""
-    (sensor, sampler, spp, ray, weight, pos, L, valid, aovs, state_out, u, det,
-     ray_att, N) = _primal_pass(integ, scene, sensor, seed, spp)
-    film = sensor.film()
-    with dr.suspend_grad():
-        alpha = dr.select(valid, mi.Float(1), mi.Float(0))
-        with dr.resume_grad():
-            values = film_derivative.channels(film, (L + N) * weight * det, det, alpha,
-                                              [a * weight * det for a in aovs],
-                                              ray.wavelengths)
-            # AllowNoGrad: with only non-SDF parameters attached (a BSDF's) nothing here
-            # depends on them; the differential phase below carries their derivative.
-            dr.forward_to(u, *values, ray_att.o, ray_att.d,
-                          flags=dr.ADFlag.ClearNone | dr.ADFlag.AllowNoGrad)
-            go, gd = dr.grad(ray_att.o), dr.grad(ray_att.d)
-            dr.eval(go, gd, dr.grad(u), [dr.grad(v) for v in values])
-            grad_splat = film_derivative.splat_forward(film, u, values)
-        leaf = _ray_leaf(ray_att)
-        with dr.resume_grad():
-            dr.set_grad(leaf.o, go)
-            dr.set_grad(leaf.d, gd)
-        δL, valid_2, δaovs, _ = integ.sample(
-            mode=dr.ADMode.Forward, scene=scene, sampler=sampler, ray=leaf,
-            depth=mi.UInt32(0), δL=None, δaovs=None, state_in=dr.detach(state_out),
-            active=mi.Bool(True))
-        grad = _splat(film, spp, pos, δL * weight, 1.0,
-                      dr.select(valid_2, mi.Float(1), mi.Float(0)),
-                      [a * weight for a in δaovs], ray.wavelengths) + grad_splat
+    # The shapes' attached records, made once for this render: the traversal below takes
+    # their derivatives with the rest, and the differential phase reads them as leaves
+    # (``shape_record.as_leaves``): traversed again, the edges this traversal keeps would
+    # count a parameter's derivative twice where it is derived (base + theta).
+    with attached_once([s.record for s in query.sdf_shapes(scene)], dr.ADMode.Forward,
+                       propagate=False) as made:
+        (sensor, sampler, spp, ray, weight, pos, L, valid, aovs, state_out, u, det,
+         ray_att, N) = _primal_pass(integ, scene, sensor, seed, spp)
+        film = sensor.film()
+        with dr.suspend_grad():
+            alpha = dr.select(valid, mi.Float(1), mi.Float(0))
+            with dr.resume_grad():
+                values = film_derivative.channels(film, (L + N) * weight * det, det, alpha,
+                                                  [a * weight * det for a in aovs],
+                                                  ray.wavelengths)
+                # AllowNoGrad: with only non-SDF parameters attached (a BSDF's) nothing here
+                # depends on them; the differential phase below carries their derivative.
+                dr.forward_to(u, *values, ray_att.o, ray_att.d,
+                              *(attached_values(made) if made else ()),
+                              flags=dr.ADFlag.ClearNone | dr.ADFlag.AllowNoGrad)
+                go, gd = dr.grad(ray_att.o), dr.grad(ray_att.d)
+                dr.eval(go, gd, dr.grad(u), [dr.grad(v) for v in values])
+                grad_splat = film_derivative.splat_forward(film, u, values)
+            if made:
+                as_leaves(made)
+            leaf = _ray_leaf(ray_att)
+            with dr.resume_grad():
+                dr.set_grad(leaf.o, go)
+                dr.set_grad(leaf.d, gd)
+            δL, valid_2, δaovs, _ = integ.sample(
+                mode=dr.ADMode.Forward, scene=scene, sampler=sampler, ray=leaf,
+                depth=mi.UInt32(0), δL=None, δaovs=None, state_in=dr.detach(state_out),
+                active=mi.Bool(True))
+            grad = _splat(film, spp, pos, δL * weight, 1.0,
+                          dr.select(valid_2, mi.Float(1), mi.Float(0)),
+                          [a * weight for a in δaovs], ray.wavelengths) + grad_splat
     return grad
 
 

@@ -155,11 +155,11 @@ def attached(record):
     clip the detached march), and so do the Lipschitz factors (a child's conversion to its
     parent's units included: ``mitsdf.shapes.composite``). Within ``attached_once``, the
     one made there."""
+    if not has_gradients(record):
+        return None
     for made in reversed(_once):
         if id(record) in made:
             return made[id(record)][1]
-    if not has_gradients(record):
-        return None
     src = record.sources
     make = makers(record)
 
@@ -181,7 +181,7 @@ _once = []     # attached_once's scopes: {id(record): (record, its attached reco
 
 
 @contextlib.contextmanager
-def attached_once(records, mode):
+def attached_once(records, mode, propagate=True):
     """Within it, ``attached(r)`` of each of ``records`` is one record made here, before the
     caller's loop: for derivative renders whose AD traversal runs inside a symbolic loop
     (``sdf_path``'s replay; ``mode`` its ``dr.ADMode``, nothing done for ``Primal``).
@@ -193,22 +193,50 @@ def attached_once(records, mode):
     derivative is gathered from (forward). Made outside, reverse mode's traversal is
     postponed to the loop's end where it reaches them (Dr.Jit's isolation of loops); forward
     mode may not cross their edges inside the loop (``ad_traverse`` refuses), so their
-    derivatives are propagated here, first, and their edges cleared."""
-    if mode == dr.ADMode.Primal:
-        yield
+    derivatives are propagated here, first, and their edges cleared; or, ``propagate``
+    False, by the caller (``warp.render_forward``: in its own traversal, then ``as_leaves``):
+    a second traversal over edges a first one kept would count the derivative twice.
+    Records made by an enclosing scope are that scope's. Yields the records made (or None)."""
+    if mode == dr.ADMode.Primal or all(any(id(r) in m for m in _once) for r in records):
+        yield None      # nothing to do, or made by an enclosing scope (warp.render_forward)
         return
     with dr.resume_grad():
         made = {id(r): (r, attached(r)) for r in records}
-        if mode == dr.ADMode.Forward:
-            values = [v for _, a in made.values() if a is not None
-                      for v in (*a.params.values(), *a.values.values()) if dr.grad_enabled(v)]
+        if mode == dr.ADMode.Forward and propagate:
+            values = attached_values(made)
             if values:
                 dr.forward_to(*values, flags=dr.ADFlag.ClearEdges | dr.ADFlag.AllowNoGrad)
     _once.append(made)
     try:
-        yield
+        yield made
     finally:
         _once.pop()
+
+
+def attached_values(made):
+    """The values of ``attached_once``'s records that carry gradients."""
+    return [v for _, a in made.values() if a is not None
+            for v in (*a.params.values(), *a.values.values()) if dr.grad_enabled(v)]
+
+
+def as_leaves(made):
+    """``attached_once``'s records (``made``, in place) with each value that carries gradients
+    replaced by a leaf holding its primal value and its forward derivative: for a caller that
+    propagated the derivatives itself (``propagate`` False) in a traversal that keeps its
+    edges, which a traversal inside a loop may not cross."""
+    def leaf(v):
+        if not dr.grad_enabled(v):
+            return v
+        out = type(v)(dr.detach(v))
+        dr.enable_grad(out)
+        dr.set_grad(out, dr.grad(v))
+        return out
+
+    with dr.resume_grad():
+        for key, (r, a) in list(made.items()):
+            if a is not None:
+                made[key] = (r, replace(a, params={n: leaf(v) for n, v in a.params.items()},
+                                        values={n: leaf(v) for n, v in a.values.items()}))
 
 
 def widened(record, width):
