@@ -197,17 +197,20 @@ def _path_derivative(mode, wide, key="s0.child60.radius"):
         composite_tree.WIDE_MIN = before
 
 
-@pytest.mark.parametrize("mode", ["forward", "reverse"])
-def test03_a_wide_unions_child_in_sdf_paths_loop(mode):
+def test03_a_wide_unions_child_in_sdf_paths_loop():
     """A child's parameter of a union traced as data, differentiated inside ``sdf_path``'s
-    loop (its replay): the derivative of the unrolled fold, which shares none of the data
-    path's code (the walks, the cell lists, the blend slots). Both modes failed before
-    ``shape_record.attached_once``: the stacked values' concatenation was made inside the
-    loop and its adjoint read a gradient accumulated there ("remains dirty")."""
-    wide, unrolled = _path_derivative(mode, True), _path_derivative(mode, False)
-    print(mode, wide, unrolled)
-    assert abs(wide) > 0.5
-    assert wide == pytest.approx(unrolled, rel=1e-3)
+    loop (its replay), forward and reverse: the derivative of the unrolled fold, which shares
+    none of the data path's code (the walks, the cell lists, the blend slots), and each mode
+    the other's. Both modes failed before ``shape_record.attached_once``: the stacked values'
+    concatenation was made inside the loop and its adjoint read a gradient accumulated there
+    ("remains dirty")."""
+    got = {(mode, wide): _path_derivative(mode, wide)
+           for mode in ("forward", "reverse") for wide in (True, False)}
+    print(got)
+    assert abs(got["forward", True]) > 0.5
+    for mode in ("forward", "reverse"):
+        assert got[mode, True] == pytest.approx(got[mode, False], rel=1e-3), mode
+    assert got["forward", True] == pytest.approx(got["reverse", True], rel=1e-3)
 
 
 @pytest.mark.parametrize("key,mode", [("s0.child60.radius", "forward"), ("s1.radius", "reverse")],
