@@ -176,7 +176,6 @@ def attached(record):
     return replace(record, params=attach(record.params), values=attach(record.values))
 
 
-
 _once = []     # attached_once's scopes: {id(record): (record, its attached record)}
 
 

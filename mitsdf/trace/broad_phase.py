@@ -27,10 +27,11 @@ inputs' order); their sizes depend only on the number of shapes, so an edit comp
 
 Shapes bounded by slabs (distorted planes) have no box: the query traces them for every ray.
 
-Hard shadows outside symbolic code (``sdf_phong``'s, ``mitsdf.ray_test``'s; not inside
-``sdf_path``'s loop, nor while a frozen function records) walk once with the closed-form shapes
-tested in place and the marched shapes' visits written to a list, then march the list packed,
-one pair per lane (``BroadPhase._deferred_blocked``: the same pairs, the same traces). Measured
+Hard and soft shadows outside symbolic code (``sdf_phong``'s, ``mitsdf.ray_test``'s and
+``soft_shadow``'s; not inside ``sdf_path``'s loop, nor while a frozen function records) walk once
+with the closed-form shapes tested in place and the marched shapes' visits written to a list,
+then march the list packed, one pair per lane (``BroadPhase._deferred``: the same pairs, the
+same traces). Measured
 (256^2, ``sdf_phong`` hard shadows, 11 interleaved runs): 256 distorted spheres on a floor 38.3
 against 70.7 ms, 64 of them 33.6 against 36.0; 64 spheres of which every fourth distorted
 (``mitsdf_studies.speed_gaps``) 22.8 against 24.3 (25 runs), the analytic peer 14.5.
@@ -56,7 +57,7 @@ def world_box(record, lo_key, hi_key):
 
 
 # Visits of marched shapes that the shadow rays' walk may defer to a packed list, per ray on
-# average (``BroadPhase._deferred_blocked``; 0: none, every march in the walk).
+# average (``BroadPhase._deferred``; 0: none, every march in the walk).
 DEFER_PER_RAY = 4
 
 
