@@ -24,14 +24,15 @@ MARK = "RECON_RESULT"
 
 
 def execute(res=48, spp=4, grids="16,32,64", iters="40,30,20", views=8, save=None,
-            timeout=1800):
+            timeout=1800, warp=True):
     """Run the notebook at the given sizes; (its RECON_RESULT dict, wall seconds, the
-    executed notebook). ``save``: a path to write the executed notebook to."""
+    executed notebook). ``save``: a path to write the executed notebook to; ``warp`` False:
+    interior derivatives only."""
     import nbformat
     from nbclient import NotebookClient
     env = {"MITSDF_RECON_RES": str(res), "MITSDF_RECON_SPP": str(spp),
            "MITSDF_RECON_GRIDS": str(grids), "MITSDF_RECON_ITERS": str(iters),
-           "MITSDF_RECON_VIEWS": str(views)}
+           "MITSDF_RECON_VIEWS": str(views), "MITSDF_RECON_WARP": "1" if warp else "0"}
     old = {k: os.environ.get(k) for k in env}
     os.environ.update(env)                  # the kernel is a child process: it inherits them
     try:
