@@ -27,7 +27,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf.platform.kernel_data import opaque_values
+from mitsdf.platform.kernel_data import inverse, opaque_values
 from mitsdf.platform.props import (ConstantColor, ParameterError, check_value, d65, fail,
                                    read_float, read_rgb, read_transform, reject_unknown,
                                    rgb_to_emission)
@@ -67,7 +67,7 @@ class ProceduralSky(mi.Emitter):
         m = self._accepted[2]
         values = opaque_values([(k, mi.Float, float(v[0])) for k, v in self.floats.items()]
                                + [("to_local", mi.Transform4f,
-                                   np.linalg.inv(m).astype(np.float32))])
+                                   inverse(m).astype(np.float32))])
         self.local_frame = values.pop("to_local")
         self.scalars = values
         # The colours upsampled as emissions (see mitsdf.platform.props.ConstantColor).

@@ -53,3 +53,16 @@ def test01_to_world_equals_inverse_transformed_rays(rng, name, xf):
     # Normals transform with the inverse transpose.
     n_expected = ref.unit(n_l[both] @ np.linalg.inv(M[:3, :3]))
     assert np.percentile(ref.angle(n_w[both], n_expected), 99) < 1e-3
+
+
+@pytest.mark.parametrize("xf", list(TRANSFORMS), ids=list(TRANSFORMS))
+def test02_records_inverse_is_the_float64_inverse(xf):
+    """The record's to_local comes from ``kernel_data.inverse`` (Dr.Jit's scalar rcp, not
+    LAPACK: its threads stall beside Dr.Jit's): the float64 inverse, also for a non-uniform
+    scale and a shear, to rounding."""
+    from mitsdf.platform.kernel_data import inverse
+    m = matrix(TRANSFORMS[xf])
+    shear = m @ np.array([[1, 0.3, 0, 0], [0, 1, 0, 0], [0.2, 0, 0.5, 0], [0, 0, 0, 1.0]])
+    for a in (m, shear):
+        assert np.allclose(inverse(a) @ a, np.eye(4), rtol=0, atol=1e-12)
+        assert np.allclose(inverse(a), np.linalg.inv(a), rtol=1e-12, atol=1e-12)

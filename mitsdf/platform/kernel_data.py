@@ -31,6 +31,15 @@ def opaque_values(spec):
     return out
 
 
+def inverse(matrix):
+    """The inverse of a 4x4 float64 matrix (a transform), as a NumPy array, by Dr.Jit's scalar
+    ``rcp``. Not ``np.linalg.inv``: its LAPACK starts its own threads, which wait for the cores
+    Dr.Jit's workers hold just after a kernel: measured 2.9 ms per 4x4 inverse right after a
+    synchronised kernel (10 us idle; ``dr.rcp`` 10 us either way), three of them in each edit of
+    a shape, which made a 48^2 gradient render's ``params.update()`` 2.6-4 ms instead of 0.5."""
+    return np.array(dr.rcp(dr.scalar.Matrix4f64(np.asarray(matrix, np.float64))))
+
+
 def from_numpy(kind, *columns):
     """``kind(*columns)`` from 1-D NumPy arrays (one per component), each copied into memory
     aligned to 64 bytes. Dr.Jit's LLVM backend reads NumPy memory where it lies and compiles

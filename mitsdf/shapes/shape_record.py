@@ -29,7 +29,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf.platform.kernel_data import opaque_values
+from mitsdf.platform.kernel_data import inverse, opaque_values
 from mitsdf.shapes.domain import Distortion
 
 BOUNDS_PAD = 1e-3  # relative padding of the bounding box
@@ -90,7 +90,7 @@ def make_record(kind, distance, exact, param_spec, bounds, center, matrix, disto
     spec = (list(param_spec)
             + [("center", mi.Point3f, center),
                ("to_world", mi.Transform4f, m.astype(np.float32)),
-               ("to_local", mi.Transform4f, np.linalg.inv(m).astype(np.float32)),
+               ("to_local", mi.Transform4f, inverse(m).astype(np.float32)),
                ("inv_lipschitz", mi.Float, 1.0 / lipschitz)]
             + bound_spec + shadow_spec)
     values = opaque_values(spec)
@@ -279,7 +279,7 @@ def _host(spec):
     for name, kind, value in spec:
         if kind is mi.Transform4f:
             m = np.array(value, np.float64).reshape(4, 4)
-            host[name] = (kind, np.stack([m, np.linalg.inv(m).T]).astype(np.float32))
+            host[name] = (kind, np.stack([m, inverse(m).T]).astype(np.float32))
         else:
             host[name] = (kind, np.asarray(value, np.float32))
     return host
