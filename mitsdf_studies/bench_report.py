@@ -140,7 +140,7 @@ def missed(r):
     if wd and not wd["met"]:
         notes.append(
             f"- The warp at its defaults costs x{wd['value']:.2f} the plain gradient render "
-            "(target <= 4; the table's row): each sample evaluates the field at four film "
+            "(target <= 4; timed interleaved): each sample evaluates the field at four film "
             "positions (its mean and, for the divergence, central differences), each of "
             "the 16 points a distance, a gradient and a three-distance Newton step. Three "
             "positions (forward differences) cost a quarter less and held on this workload, "
@@ -302,9 +302,7 @@ def write_report(r, out):
         lines.append("| " + " | ".join(f"{b}{c}{b}" for c in cells) + " |")
     for key, what, note in (
             ("interleaved", "The cheapest setting within 2%", "the target's value"),
-            ("interleaved_default", "The default setting",
-             "not the target's: beside these renders the plain ones ran slower than in the "
-             "table, so its target reads the table's row")):
+            ("interleaved_default", "The default setting", "the target's value")):
         il = wt.get(key)
         if il:
             st, ms = il["setting"], il["ms"]
