@@ -28,9 +28,9 @@ import mitsuba as mi
 import numpy as np
 
 from mitsdf.platform.kernel_data import inverse, opaque_values
-from mitsdf.platform.props import (ConstantColor, ParameterError, check_value, d65, fail,
-                                   read_float, read_rgb, read_transform, reject_unknown,
-                                   rgb_to_emission)
+from mitsdf.platform.props import (ConstantColor, ParameterError, check_invertible,
+                                   check_value, d65, fail, read_float, read_rgb,
+                                   read_transform, reject_unknown, rgb_to_emission)
 
 # Infinite emitters have no scene bounds here (Python emitters get no set_scene call): the
 # sampled position sits this far along the direction, far outside any scene of ours.
@@ -50,6 +50,7 @@ class ProceduralSky(mi.Emitter):
         plugin = self.PLUGIN
         self.m_flags = mi.EmitterFlags.Infinite | mi.EmitterFlags.SpatiallyVarying
         self.to_world = read_transform(props, plugin)
+        check_invertible(plugin, "to_world", np.array(self.to_world.matrix).reshape(4, 4))
         floats = dict(scale=(1.0, True), speed=(1.0, False), time_offset=(0.0, False),
                       **self.FLOATS)
         self.positive = {k: p for k, (_, p) in floats.items()}
@@ -143,6 +144,7 @@ class ProceduralSky(mi.Emitter):
                 if min(rgb) < 0:
                     fail(self.PLUGIN, k, f"must be non-negative (got {rgb})")
             check_value(self.PLUGIN, "to_world", m.ravel().tolist())
+            check_invertible(self.PLUGIN, "to_world", m)
         except ParameterError:
             floats, colors, m = self._accepted
             for k, v in floats.items():

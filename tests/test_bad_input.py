@@ -20,6 +20,8 @@ BAD = [
      "firework", "base_color"),
     ({"type": "ghost_sky", "ghost_colour": 1.0}, "ghost_sky", "ghost_colour"),
     ({"type": "ghost_sky", "time_offset": float("inf")}, "ghost_sky", "time_offset"),
+    ({"type": "ghost_sky", "to_world": mi.ScalarTransform4f().scale([1.0, 0.0, 1.0])},
+     "ghost_sky", "to_world"),
     ({"type": "sdf_phong", "shadow_max_steps": 0}, "sdf_phong", "shadow_max_steps"),
     ({"type": "sdf_phong", "fog_exponent": -3.0}, "sdf_phong", "fog_exponent"),
     ({"type": "sdf_phong", "fog_color": {"type": "rgb", "value": [-1.0, 0.0, 0.0]}},
@@ -68,6 +70,19 @@ def test03_bad_sky_edit_is_refused():
         params.update()
     # Undone: the parameter and the picture are what they were.
     assert float(mi.traverse(scene)[key][0]) == 1.0
+    assert np.array_equal(np.array(mi.render(scene, sensor=sensor(), spp=1)), before)
+
+
+def test04_singular_sky_transform_edit_is_refused():
+    """A to_world edit without an inverse is refused and undone (its local frame is the
+    inverse: kernel_data.inverse would give infinities, where np.linalg.inv raised)."""
+    scene = mi.load_dict({"type": "scene", "sky": {"type": "ghost_sky"},
+                          "integrator": {"type": "sdf_phong"}})
+    params = mi.traverse(scene)
+    before = np.array(mi.render(scene, sensor=sensor(), spp=1))
+    params["sky.to_world"] = mi.Transform4f(mi.ScalarTransform4f().scale([1.0, 1.0, 0.0]))
+    with pytest.raises(Exception, match="ghost_sky: parameter 'to_world' must be invertible"):
+        params.update()
     assert np.array_equal(np.array(mi.render(scene, sensor=sensor(), spp=1)), before)
 
 

@@ -33,10 +33,12 @@ def opaque_values(spec):
 
 def inverse(matrix):
     """The inverse of a 4x4 float64 matrix (a transform), as a NumPy array, by Dr.Jit's scalar
-    ``rcp``. Not ``np.linalg.inv``: its LAPACK starts its own threads, which wait for the cores
-    Dr.Jit's workers hold just after a kernel: measured 2.9 ms per 4x4 inverse right after a
-    synchronised kernel (10 us idle; ``dr.rcp`` 10 us either way), three of them in each edit of
-    a shape, which made a 48^2 gradient render's ``params.update()`` 2.6-4 ms instead of 0.5."""
+    ``rcp``. Not ``np.linalg.inv``: right after a synchronised Dr.Jit kernel it took 2.9 ms per
+    4x4 inverse (10 us idle; ``dr.rcp`` 10 us either way), three of them in each edit of a shape,
+    which made a 48^2 gradient render's ``params.update()`` 2.6-4 ms instead of 0.5. The stall
+    is OpenBLAS's threads beside Dr.Jit's workers: with OPENBLAS_NUM_THREADS=1 it was gone.
+    Callers check invertibility first (``props.check_invertible``): a singular matrix gives
+    infinities here, where LAPACK raised."""
     return np.array(dr.rcp(dr.scalar.Matrix4f64(np.asarray(matrix, np.float64))))
 
 

@@ -30,6 +30,17 @@ def check_finite(plugin, name, values):
         fail(plugin, name, f"must be finite (got {list(values)})")
 
 
+def check_invertible(plugin, name, matrix):
+    """A transform (4x4, rows) whose linear part has a non-zero determinant (a plain cofactor
+    expansion: no LAPACK call, see ``kernel_data.inverse``)."""
+    a = [[float(v) for v in row[:3]] for row in matrix[:3]]
+    det = (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+           - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+           + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]))
+    if not abs(det) > 1e-30:
+        fail(plugin, name, "must be invertible")
+
+
 def check_value(plugin, name, value, positive=False):
     """The checks of a float or a 3-vector, at load and again after an edit."""
     comps = [value] if isinstance(value, float) else list(value)

@@ -20,8 +20,9 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mitsdf.platform.props import (check_finite, check_value, fail, read_float, read_int,
-                                   read_string, read_transform, read_vector)
+from mitsdf.platform.props import (check_finite, check_invertible, check_value, fail,
+                                   read_float, read_int, read_string, read_transform,
+                                   read_vector)
 from mitsdf.shapes import modifiers as mods_
 from mitsdf.shapes.domain import Distortion
 from mitsdf.shapes.modifiers import Modifiers, compose
@@ -255,8 +256,7 @@ def assemble(shape):
     check_finite(plugin, "center", values["center"])
     matrix = values["to_world"]
     check_finite(plugin, "to_world", [v for row in matrix for v in row])
-    if not abs(_det3([row[:3] for row in matrix])) > 1e-30:
-        fail(plugin, "to_world", "must be invertible")
+    check_invertible(plugin, "to_world", matrix)
     remap = tuple(values[k] for k in REMAP) if "remap_gamma" in values else None
     check_domain(plugin, values["distort_alpha"], values["distort_beta"], shape.axes, remap)
     for k in MODIFIERS:
@@ -418,9 +418,3 @@ def sdf_class(name, distance, params, bounds, lipschitz=1.0, uv=None, exact=None
         raise RuntimeError("mitsdf: sdf_class before the plugins are registered "
                            "(mitsdf.register())")
     return type(class_name(name), (_base[0],), attrs)
-
-
-def _det3(a):
-    return (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]))
