@@ -213,17 +213,25 @@ def test03_a_wide_unions_child_in_sdf_paths_loop():
     assert got["forward", True] == pytest.approx(got["reverse", True], rel=1e-3)
 
 
-@pytest.mark.parametrize("key,mode", [("s0.child60.radius", "forward"), ("s1.radius", "reverse")],
-                         ids=["child_forward", "sphere_reverse"])
-def test04_a_wide_union_beside_a_sphere_under_the_warp(key, mode):
+@pytest.mark.parametrize("key,mode,smoothness",
+                         [("s0.child60.radius", "forward", 0.1), ("s1.radius", "reverse", 0.1),
+                          ("s0.child60.radius", "reverse", 0.0)],
+                         ids=["child_forward", "sphere_reverse", "hard_child_reverse"])
+def test04_a_wide_union_beside_a_sphere_under_the_warp(key, mode, smoothness):
     """Silhouette derivatives (``sdf_phong``, warp) of a 64-child union beside a sphere whose
     box overlaps its box: a child's radius (through the blend slots, the union's outline)
     and the sphere's, against finite differences; without the warp they do not agree.
     Finite differences at h 0.02, 0.01 and 0.005 (1024 spp) agree within 6% for both (not for
     every child: see ``mitsdf.diff.warp``'s measured bias where a child bulges out of the
-    blend). ``sdf_path`` under the warp is left to test03's loop and test01's small unions:
+    blend). The hard union (smoothness 0, also traced as data): the child's finite
+    differences -27.4 / -28.2, -27.5 / -28.1, -26.7 / -27.6 at the three steps (two seeds).
+    ``sdf_path`` under the warp is left to test03's loop and test01's small unions:
     its three fields evaluate a wide union at every point (100 s per render here)."""
-    shapes = [_metaballs(), {"type": "sdf_sphere", "radius": 0.3, "center": [0.55, 0.1, 0.1]}]
+    shapes = [_metaballs(smoothness=smoothness),
+              {"type": "sdf_sphere", "radius": 0.3, "center": [0.55, 0.1, 0.1]}]
+    union = next(s for s in scene(shapes, "sdf_phong", True, 1).shapes()
+                 if type(s).__name__ == "SDFUnion")
+    assert union.record.stacked is not None        # the data path, hard or smooth
     ad, fd = derivatives(shapes, key, "sdf_phong", mode)
     scale = _scale(shapes, "sdf_phong")
     print(f"{key} {mode}: AD {np.round(ad, 3)}, FD {np.round(fd, 3)}, scale {scale:.1f}")
