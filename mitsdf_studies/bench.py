@@ -281,16 +281,13 @@ def targets(r):
         values["warp gradient / plain gradient, cheapest setting within 2% error"] = cost
     default = [row for row in r["warp"]["rows"] if row.get("default")]
     if default:
-        # Interleaved, as the cheapest setting's. (Until 2a94998 the table's row: beside the
-        # default's renders the plain ones ran twice as slow, 19.4 against 9.2 ms forward;
-        # the cause was np.linalg.inv in each shape edit, whose LAPACK threads stalled right
-        # after the warp's kernels, see mitsdf.platform.kernel_data.inverse.)
-        plain = next(row for row in r["warp"]["rows"] if not row["warp"])
+        # Interleaved, as the cheapest setting's (warp_trade times the default row so whenever
+        # it has one). Until 2a94998 the table's row: beside the default's renders the plain
+        # ones ran twice as slow, 19.4 against 9.2 ms forward; the cause was np.linalg.inv in
+        # each shape edit, whose LAPACK threads stalled right after the warp's kernels (see
+        # mitsdf.platform.kernel_data.inverse).
         values["warp gradient / plain gradient at the default settings"] = (
-            r["warp"]["interleaved_default"]["ratio"] if "interleaved_default" in r["warp"]
-            else (default[0]["forward_ms"] + default[0]["reverse_ms"])
-            / (plain["forward_ms"] + plain["reverse_ms"]))
-    if default:
+            r["warp"]["interleaved_default"]["ratio"])
         values["warp error at the default settings"] = default[0]["rel_error"]
     values["distorted sphere derivatives (beta, alpha, radius), largest error vs FD"] = max(
         row["rel_error"] for row in r["distorted"]["rows"].values())

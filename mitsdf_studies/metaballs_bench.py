@@ -419,8 +419,8 @@ def main(argv=None):
                           [(4.0, 16.0), (4.0,), (16.0,), (1.0, 4.0, 16.0), ()], args.runs)
         print(json.dumps(rows_, indent=1))
         return
+    integrator = mi.load_dict({"type": "sdf_phong", "shadows": "hard"})
     if args.same_radius:
-        integrator = mi.load_dict({"type": "sdf_phong", "shadows": "hard"})
         print(json.dumps(rows([("64", 64, "morton", K),
                                ("4096, k scaled", 4096, "morton", scaled_k(4096)),
                                ("4096, radius of 64", 4096, "morton", K, "same radius")],
@@ -433,7 +433,6 @@ def main(argv=None):
         return
     if not args.out:
         return
-    integrator = mi.load_dict({"type": "sdf_phong", "shadows": "hard"})
     main_rows = rows([("64", 64, "morton", K), ("256", 256, "morton", K),
                       ("1024", 1024, "morton", K), ("4096", 4096, "morton", K),
                       ("4096, random order", 4096, "random", K)]

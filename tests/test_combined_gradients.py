@@ -168,7 +168,6 @@ def test02_the_rule_catches_wrong_gradients(example):
     assert not agrees(plain, fd, integrator, scale), (plain, fd)
 
 
-
 def _metaballs(n_side=4, spacing=0.22, radius=0.13, smoothness=0.1):
     """A smooth union of n_side^3 spheres on a grid (64: traced as data, through the cell
     lists and the hierarchy of ``composite_tree``), centred at the origin."""
@@ -178,6 +177,11 @@ def _metaballs(n_side=4, spacing=0.22, radius=0.13, smoothness=0.1):
         d[f"c{i}"] = {"type": "sdf_sphere", "radius": radius * (1.0 + 0.1 * ((i * 7) % 3)),
                       "center": [float(x), float(y), float(z)]}
     return d
+
+
+def _union(s):
+    """The scene's sdf_union (``scene.shapes()`` is not in file order)."""
+    return next(x for x in s.shapes() if type(x).__name__ == "SDFUnion")
 
 
 def _path_derivative(mode, wide, key="s0.child60.radius"):
@@ -190,7 +194,7 @@ def _path_derivative(mode, wide, key="s0.child60.radius"):
     composite_tree.WIDE_MIN = 64 if wide else 10 ** 6
     try:      # for the whole derivative: each params.update() makes the record again
         s = scene(shapes, "sdf_path", False, 8)
-        assert (s.shapes()[0].record.stacked is not None) == wide
+        assert (_union(s).record.stacked is not None) == wide
         fn = image_derivatives.forward if mode == "forward" else image_derivatives.reverse
         return fn(s, key, image_derivatives.weights(RES), 5)
     finally:
@@ -229,9 +233,7 @@ def test04_a_wide_union_beside_a_sphere_under_the_warp(key, mode, smoothness):
     its three fields evaluate a wide union at every point (100 s per render here)."""
     shapes = [_metaballs(smoothness=smoothness),
               {"type": "sdf_sphere", "radius": 0.3, "center": [0.55, 0.1, 0.1]}]
-    union = next(s for s in scene(shapes, "sdf_phong", True, 1).shapes()
-                 if type(s).__name__ == "SDFUnion")
-    assert union.record.stacked is not None        # the data path, hard or smooth
+    assert _union(scene(shapes, "sdf_phong", True, 1)).record.stacked is not None  # data path
     ad, fd = derivatives(shapes, key, "sdf_phong", mode)
     scale = _scale(shapes, "sdf_phong")
     print(f"{key} {mode}: AD {np.round(ad, 3)}, FD {np.round(fd, 3)}, scale {scale:.1f}")
