@@ -251,3 +251,55 @@ def test08_deferred_marches_of_rays_from_one_origin(per_shape, monkeypatch):
     for k, (b, f) in got.items():
         assert np.array_equal(b, blocked), k
         assert np.array_equal(f, got["each"][1]), k
+
+
+def test09_derivative_renders_walk_in_place(per_shape, monkeypatch):
+    """sdf_phong's hard shadows among marched spheres defer their marches in a primal render
+    and walk in place in a derivative render (``broad_phase.walks_in_place``: a deferral
+    evaluated RBIntegrator's unused primal pass), both modes, with the gradient the same as
+    with the deferral off everywhere."""
+    from mitsdf.trace import broad_phase
+    per_shape(True)
+    T = mi.ScalarTransform4f
+    d = {"type": "scene", "integrator": {"type": "sdf_phong", "shadows": "hard"},
+         "sun": {"type": "directional", "direction": [0.3, -1.0, 0.4]},
+         "sensor": {"type": "perspective", "to_world": T().look_at([0, 3, -4], [0, 0, 0],
+                                                                    [0, 1, 0]),
+                    "film": {"type": "hdrfilm", "width": 24, "height": 24}},
+         "floor": {"type": "sdf_plane", "offset": -0.3}}
+    for i in range(6):
+        d[f"s{i}"] = {"type": "sdf_sphere", "center": [0.5 * i - 1.25, 0.0, 0.0],
+                      "radius": 0.25, "distort_alpha": 8.0, "distort_beta": 0.02}
+    scene = mi.load_dict(d)
+    params = mi.traverse(scene)
+    calls = []
+    deferred = broad_phase.BroadPhase._deferred
+    monkeypatch.setattr(broad_phase.BroadPhase, "_deferred",
+                        lambda *a, **k: calls.append(1) or deferred(*a, **k))
+    mi.render(scene, spp=1)
+    assert calls, "the primal render defers"
+
+    def gradient(mode):
+        dr.enable_grad(params["s2.radius"])
+        params.update()
+        image = mi.render(scene, params, spp=2, seed=1)
+        if mode == "reverse":
+            dr.backward(dr.sum(image, axis=None))
+            g = float(dr.grad(params["s2.radius"])[0])
+        else:
+            dr.set_grad(params["s2.radius"], 1.0)
+            g = float(dr.sum(dr.forward_to(image), axis=None).array[0])
+        dr.disable_grad(params["s2.radius"])
+        params.update()
+        return g
+
+    for mode in ("reverse", "forward"):
+        calls.clear()
+        with_deferral = gradient(mode)
+        # the custom op's primal (mi.render's own) defers; render_backward / _forward do not
+        assert len(calls) <= 1, (mode, len(calls))
+        monkeypatch.setattr(broad_phase, "DEFER_PER_RAY", 0)
+        # (to rounding: the adjoint's atomic sums are not ordered)
+        assert abs(with_deferral) > 1, mode
+        assert gradient(mode) == pytest.approx(with_deferral, rel=1e-5), mode
+        monkeypatch.setattr(broad_phase, "DEFER_PER_RAY", 4)

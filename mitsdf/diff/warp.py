@@ -105,7 +105,7 @@ from mitsdf.diff import film_derivative
 from mitsdf.platform.props import refuse_ignored_by_ad_render
 from mitsdf.shapes import bounds
 from mitsdf.shapes.shape_record import as_leaves, attached, attached_once, attached_values
-from mitsdf.trace import dispatch, query
+from mitsdf.trace import broad_phase, dispatch, query
 from mitsdf.trace.shape_trace import local_gradient
 
 # The quadrature points per ray and shape and the regularisers EPS and EPS_EM are tracer
@@ -716,12 +716,16 @@ class WarpedRBIntegrator(RBIntegrator):
         refuse_ignored_by_ad_render(props, self.PLUGIN)
         super().__init__(props)
 
+    # Their shadow tests walk in place (broad_phase.walks_in_place): a deferral would
+    # evaluate passes that are otherwise lazy, or unused.
     def render_forward(self, scene, params, sensor=0, seed=0, spp=0):
-        if not self.warp:
-            return super().render_forward(scene, params, sensor, seed, spp)
-        return render_forward(self, scene, params, sensor, seed, spp)
+        with broad_phase.walks_in_place():
+            if not self.warp:
+                return super().render_forward(scene, params, sensor, seed, spp)
+            return render_forward(self, scene, params, sensor, seed, spp)
 
     def render_backward(self, scene, params, grad_in, sensor=0, seed=0, spp=0):
-        if not self.warp:
-            return super().render_backward(scene, params, grad_in, sensor, seed, spp)
-        return render_backward(self, scene, params, grad_in, sensor, seed, spp)
+        with broad_phase.walks_in_place():
+            if not self.warp:
+                return super().render_backward(scene, params, grad_in, sensor, seed, spp)
+            return render_backward(self, scene, params, grad_in, sensor, seed, spp)
