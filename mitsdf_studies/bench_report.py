@@ -140,14 +140,10 @@ def missed(r):
     if wd and not wd["met"]:
         notes.append(
             f"- The warp at its defaults costs x{wd['value']:.2f} the plain gradient render "
-            "(target <= 4; timed interleaved): each sample evaluates the field at four film "
-            "positions (its mean and, for the divergence, central differences), each of "
-            "the 16 points a distance, a gradient and a three-distance Newton step. Three "
-            "positions (forward differences) cost a quarter less and held on this workload, "
-            "but moved an `sdf_grid`'s data derivative 12% from finite differences "
-            "(tests/test_sdf_grid.py test04): near a silhouette the field varies within a "
-            "fraction of a pixel. Fewer points trade error (the table); `warp_grid` trades a "
-            "bias of O(g).")
+            "(target <= 4; timed interleaved): each sample evaluates the field at three film "
+            "positions (the sample and, for the divergence, forward differences), each of "
+            "the 16 points a distance, a gradient and a three-distance Newton step. Fewer "
+            "points trade error (the table); `warp_grid` trades a bias of O(g).")
     if (wc and not wc["met"]) or (we and not we["met"]):
         wt = r["warp"]
         cost = f"x{wc['value']:.1f}" if wc else "more than x4"
@@ -157,8 +153,8 @@ def missed(r):
                        key=lambda row: row["forward_ms"] + row["reverse_ms"])
         floor = 0.5 * (cheapest["forward_ms"] + cheapest["reverse_ms"]) / base
         notes.append(
-            "- The warp: at `warp_grid` 0 each sample evaluates its field at four film "
-            "positions (their mean is the field, their central differences its divergence); "
+            "- The warp: at `warp_grid` 0 each sample evaluates its field at three film "
+            "positions (the sample's is the field, their forward differences its divergence); "
             "at a grid spacing g, each node of a film grid once (interpolated, biased by "
             "O(g)). At each point along "
             "the ray the detached part (a distance, a gradient, three distances along the ray "

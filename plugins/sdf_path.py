@@ -30,7 +30,7 @@ plus the interior derivatives of SDF hits with respect to shape parameters (the 
 derivative of each hit; each bounce ray is spawned detached, as in ``prb``). Silhouettes
 seen by primary rays are differentiated with ``warp`` true (a reparameterisation of the
 primary rays by a warp field of the SDFs, after Vicini, Speierer and Jakob 2022: see
-``mitsdf.diff.warp``; a gradient render costs about 6 times the plain gradient render at the
+``mitsdf.diff.warp``; a gradient render costs about 4 times the plain gradient render at the
 default ``warp_points`` and ``warp_refine``, 1.7 times with ``warp_grid`` 0.5 at 8 points (a
 bias of O(g)), measured in ``docs/bench`` "Warp"; the primal
 nothing more; within a few percent on smooth shapes, biased by ~15% at sharp edges such as

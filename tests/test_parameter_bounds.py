@@ -109,10 +109,18 @@ def test01b_onion_at_zero():
 
 
 def test02_clipped_adam_reaches_the_bound_and_runs_on():
-    """Adam on ``smoothness`` clipped to [0, 2], the target two spheres that do not touch
-    (smoothness 0): it drifts to 0, where the derivative is 0, and keeps running."""
-    target = mi.render(_scene(_blend(0.0, 0.1), spp=8), seed=1)
-    scene = _scene(_blend(0.3, 0.1), spp=8)
+    """Adam on ``smoothness`` clipped to [0, 2], the target two touching spheres (smoothness
+    0): it drifts to 0, where the derivative is 0, and keeps running.
+
+    Why touching spheres from 0.2, at 32 spp against a target of 128: the blend's neck then
+    grows from the first k > 0, so the loss falls all the way to the bound. Spheres 0.1 apart
+    from 0.3 at 8 spp (this test's first form) leave no neck below k 0.2: a flat loss whose
+    gradient is noise (measured: mean 0.5e-3, sd 2e-3 at k 0.05-0.15), and Adam walked at
+    random there, reaching 0 with some seeds and not others (3 of 4 seed offsets with the
+    warp's central differences, 2 of 4 with its forward ones). This form reached 0 within 22 iterations at 8 of 8 seed offsets
+    (2026-12-25)."""
+    target = mi.render(_scene(_blend(0.0, 0.0), spp=128), seed=1)
+    scene = _scene(_blend(0.2, 0.0), spp=32)
     params = mi.traverse(scene)
     key = "s.smoothness"
     opt = mi.ad.Adam(lr=0.05)

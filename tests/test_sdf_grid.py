@@ -187,18 +187,30 @@ def _silhouette_scene(warp, res=24):
 
 
 def test04_data_derivative_matches_finite_differences():
-    """d/d(a global offset of every value) of sum(image * W), sdf_path with warp, forward
-    and reverse (the sum of the voxels' gradients), against central differences; without
-    warp (interior derivatives only) it is far off: the derivative is at the silhouette."""
+    """d/d(a global offset of every value) of sum(image * W), sdf_path with warp: forward
+    mode averaged over seeds against central differences, reverse mode equal to forward on
+    the same samples (the sum of the voxels' gradients); without warp (interior derivatives
+    only) it is far off: the derivative is at the silhouette.
+
+    Why a mean over seeds: one render's derivative spreads widely (near the silhouette the
+    field jumps at every cell face of the trilinear interpolant). Measured (2026-12-25, 32
+    seeds at 64 spp): sd 306 per render about a mean of 6474 +- 54; finite differences
+    6390-6397 over three seeds. The mean of 12 has an sd of about 88 (1.4%), so the 5% bound
+    is 2.8 of them beyond the measured mean."""
     from mitsdf_studies.image_derivatives import FD_SPP, SEED, WEIGHTS
     fd = image_derivatives.finite_difference(_silhouette_scene(False), "s.data", WEIGHTS,
                                              1.5e-2, SEED, FD_SPP)
-    fw = image_derivatives.forward(_silhouette_scene(True), "s.data", WEIGHTS, SEED)
-    rv = image_derivatives.reverse(_silhouette_scene(True), "s.data", WEIGHTS, SEED)
+    scene = _silhouette_scene(True)
+    fws = [image_derivatives.forward(scene, "s.data", WEIGHTS, seed, spp=64)
+           for seed in range(1, 13)]
+    fw = float(np.mean(fws))
+    rv = image_derivatives.reverse(_silhouette_scene(True), "s.data", WEIGHTS, 1, spp=64)
     plain = image_derivatives.forward(_silhouette_scene(False), "s.data", WEIGHTS, SEED)
-    print(f"FD {fd:.1f}, forward {fw:.1f}, reverse {rv:.1f}, no warp {plain:.1f}")
+    print(f"FD {fd:.1f}, forward {fw:.1f} (mean of {len(fws)}; sd {np.std(fws):.1f}), "
+          f"reverse {rv:.1f} (forward {fws[0]:.1f} on its samples), no warp {plain:.1f}")
     assert abs(fd) > 1000
-    assert abs(fw - fd) <= 0.05 * abs(fd) and abs(rv - fd) <= 0.05 * abs(fd), (fw, rv, fd)
+    assert abs(fw - fd) <= 0.05 * abs(fd), (fw, fd)
+    assert abs(rv - fws[0]) <= 1e-4 * abs(fws[0]), (rv, fws[0])
     assert abs(plain) < 0.1 * abs(fd)
 
 

@@ -33,8 +33,9 @@ radius of a 64-sphere smooth union (``tests/test_combined_gradients._metaballs``
 where the child starts to bulge out of the blend, the image derivative growing tenfold within
 +-0.02 of the radius) -11.0 +- 0.6 at E 1e-2 against finite differences of -5 to -7 as h -> 0;
 -5.7 +- 2.3 at E 3e-3 (noisier). The field used is
-the mean of this construction at u +- h ex and u +- h ey (h = ``H_DIV`` pixels), and div V
-the central differences of the same four evaluations; or, with the tracer setting
+this construction at u, and div V the forward differences of it and of the same at
+u + h ex and u + h ey (h = ``H_DIV`` pixels: ``_value_and_divergence``); or, with the tracer
+setting
 ``warp_grid`` g > 0, its bilinear interpolant from the nodes of a film grid of spacing g
 pixels (one evaluation per node for any sample count; biased by O(g): ``_grid_warp``).
 
@@ -68,7 +69,7 @@ sdf_path depth 2, 32x32: d/d distort_beta went from -4.4% to -0.5% of finite dif
 with it (``mitsdf_studies.distorted_derivatives``). Not handled: later bounces' edges, delta
 emitters (point, spot, directional: their shadow edges need a warp in the shading point, not
 in the sample), a textured emitter's radiance along d' (evaluated at d). Cost: two more
-fields of four rays per sample, and one attached intersection.
+fields of three rays per sample, and one attached intersection.
 
 Several shapes (``_sdf_pairs``, ``_hidden``). The field sums the points of every SDF shape
 with gradients enabled and, for their weights only, of every static SDF shape whose box
@@ -115,7 +116,7 @@ GROW = 1.1         # the box the points lie in: the bound's half extents times G
 DELTA = 1.0        # weight of the grazing term (grad f . d)^2 / |grad f|^2
 W0 = 1.0           # background weight: V tends to 0 far from every surface
 H_JAC = 1e-2       # film-space step (pixels) of the camera Jacobian
-H_DIV = 2e-2       # film-space step (pixels) of the field's four evaluations
+H_DIV = 4e-2       # film-space step (pixels) of the field's divergence
 GRID_MAX = 1 << 26  # the most nodes of a warp_grid (a field evaluation each)
 REFINE_FD = 0.1    # step (of a cell) of the finite differences in the points' Newton steps
 # The emitter sample's field (``first_bounce_terms``) must vanish at the edge of the emitter as seen
@@ -133,7 +134,7 @@ STORE_MAX = 1 << 27  # the most values (4 per point: ray, t, w k) the field stor
 # price: edges nearer than that to a shading point are not differentiated (a bias on the
 # few points that close to a crease).
 NEAR = 0.1
-H_EM = 3e-4        # step (radians, in the sphere of directions) of its four evaluations
+H_EM = 6e-4        # step (radians, in the sphere of directions) of its field's divergence
 
 
 def check(plugin, sensor):
@@ -343,8 +344,8 @@ def reparameterise(scene, sensor, pos, time, settings):
         return _grid_warp(pairs, sensor, pos, settings)
     _, jo, jd = _camera_jacobian(sensor, pos, time)
     dr.eval(jo, jd)   # gathered below: stored in one kernel
-    # The four evaluations u +- h ex, u +- h ey in one wide array (the Jacobian of u for all:
-    # it varies slowly).
+    # The three evaluations u, u + h ex, u + h ey in one wide array (the Jacobian of u for
+    # all: it varies slowly).
     n = dr.width(pos)
     idx, offset = _stencil(n, H_DIV)
     with dr.suspend_grad():
@@ -356,7 +357,7 @@ def reparameterise(scene, sensor, pos, time, settings):
     ray4 = mi.Ray3f(dr.detach(ray4.o), dr.detach(ray4.d))
     V4 = _field(pairs, ray4, jo4, jd4, settings.warp_points, settings.warp_epsilon,
                 refine=settings.warp_refine)
-    V, div = _mean_and_divergence(V4, n, H_DIV)
+    V, div = _value_and_divergence(V4, n, H_DIV)
     return pos + V, 1.0 + div
 
 
@@ -405,23 +406,32 @@ def _grid_warp(pairs, sensor, pos, settings):
 
 
 def _stencil(n, h):
-    """The evaluations of n samples at +-h along each axis in one wide array (offset-major:
-    i n + s for offset i of sample s): each one's sample and offset."""
-    k = dr.arange(mi.UInt32, 4 * n)
+    """The evaluations of n samples at u, u + h ex and u + h ey in one wide array
+    (offset-major: i n + s for offset i of sample s): each one's sample and offset."""
+    k = dr.arange(mi.UInt32, 3 * n)
     which = k // n
-    a = dr.select(which == 0, h, dr.select(which == 1, -h, 0.0))
-    b = dr.select(which == 2, h, dr.select(which == 3, -h, 0.0))
-    return k % n, mi.Vector2f(a, b)
+    return k % n, mi.Vector2f(dr.select(which == 1, h, 0.0), dr.select(which == 2, h, 0.0))
 
 
-def _mean_and_divergence(V4, n, h):
-    """The field used, the mean of the four evaluations of ``_stencil``, and its divergence by
-    their central differences. Why the mean rather than a fifth evaluation at the sample:
-    both it and the differences are within O(h^2) of the field at the sample and its
-    divergence, so the Jacobian stays that of the field used to the same order as with five,
-    at four fifths of the cost (the field is most of the warp's)."""
-    p = [_gather(V4, dr.arange(mi.UInt32, n) + i * n) for i in range(4)]
-    return 0.25 * (p[0] + p[1] + p[2] + p[3]), ((p[0].x - p[1].x) + (p[2].y - p[3].y)) / (2.0 * h)
+def _value_and_divergence(V3, n, h):
+    """The field at the sample, the first of the three evaluations of ``_stencil``, and its
+    divergence by forward differences.
+
+    Why three, not the four of central differences (u +- h ex, u +- h ey, whose mean was the
+    field used): the field is most of the warp's cost. The one-sided difference is the
+    divergence half a step from the sample, an O(h) mismatch with the field used; what sets
+    h is the variance, not that. Near a silhouette the field varies within a fraction of a
+    pixel (a trilinear grid's gradient, and so its weights, jump at every cell face), and a
+    difference across such a feature is its jump over the step: the derivative's standard
+    deviation grows as the step shrinks. Measured (2026-12-25, 32 seeds each, forward mode):
+    d/d(a global offset) of an sdf_grid's silhouette (tests/test_sdf_grid.py test04's scene,
+    finite differences 6397) 6295 +- 85 (sd 482) with central differences at h 0.02 px, 6255
+    +- 121 (sd 686) with forward at 0.02, 6369 +- 94 (sd 533) with forward at 0.04; a smooth
+    union's smoothness (tests/test_parameter_bounds.py's blend at 0.26) -31.8 +- 6.4 (sd 36),
+    -25.6 +- 9.4 (sd 53), -26.9 +- 6.8 (sd 38). Forward differences at twice the step spread
+    as central ones do, with the same means, at three quarters of the evaluations."""
+    p = [_gather(V3, dr.arange(mi.UInt32, n) + i * n) for i in range(3)]
+    return p[0], ((p[1].x - p[0].x) + (p[2].y - p[0].y)) / h
 
 
 class _Part:
@@ -496,7 +506,7 @@ def _direction_warp(integ, pairs, si, si_att, d, dist, infinite, moving_d=None):
     moving = None if moving_d is None else (o_att, moving_d(o_att, o4, d4, dist4, inf4))
     V4 = _field(pairs, ray4, (zero, zero), (e1_4, e2_4), integ.settings.warp_points, eps,
                 moving, 1.0 / (K_EM * eps) ** 3, integ.settings.warp_refine, NEAR)
-    V, div = _mean_and_divergence(V4, n, H_EM)
+    V, div = _value_and_divergence(V4, n, H_EM)
     return V.x * e1 + V.y * e2, 1.0 + div
 
 

@@ -111,7 +111,7 @@ class TracerSettings:
     # ``warp`` property): quadrature points per ray and shape, and the weights' regularisers
     # (world units) of the primary rays' field and of the emitter sample's, and the Newton
     # steps that move each point to its cell's closest approach to the surface; warp_grid: 0
-    # evaluates the primary rays' field at each sample (four evaluations, for its divergence),
+    # evaluates the primary rays' field at each sample (three evaluations, for its divergence),
     # > 0 at the nodes of a film grid of that spacing (pixels), interpolated.
     warp_points: int = 16
     warp_epsilon: float = 1e-2
