@@ -113,12 +113,7 @@ def missed(r):
                      f"`sdf_path` x{pp['sdf_path native']['ms'] / pp['path']['ms']:.2f}; the SDF "
                      f"shapes add x{pp['sdf_path']['ms'] / pp['sdf_path native']['ms']:.2f} "
                      "over `sdf_path` on native shapes (see \"Path tracing\" below)."
-                     + _kernels(pp, "sdf_path", "path") + " The native interactions go "
-                     "through mitsdf's lookup (`mitsdf.trace.dispatch`), whose switch traces each "
-                     "native shape's code apart; Mitsuba's own call (taken with "
-                     "`dispatch.OTHERS_MAX` >= 0 where few other shapes are alive; off by "
-                     "default: its kernels change with what else the process holds) compiles "
-                     "a class's code once." + _alone(r.get("cornell_alone")))
+                     + _kernels(pp, "sdf_path", "path") + _alone(r.get("cornell_alone")))
     soft = t.get("sphere time / analytic, sdf_phong's default (soft) shadows")
     sb = r.get("sphere_breakdown")
     if soft and not soft["met"] and sb:

@@ -1,9 +1,7 @@
 """``sdf_path`` against ``path`` on the Cornell box with each scene alone in a process of its
 own, as a user's first render is, and what ``mitsdf.trace.dispatch``'s lookup of the native
 surface interactions costs there: the same ``sdf_path`` render with Mitsuba's own call
-forced (``SceneCalls._alone``; by default the lookup serves: ``dispatch.OTHERS_MAX`` -1, and
-even at 32 this box's 4 merged native meshes are outnumbered by the 5 other shapes alive,
-the rectangles they were merged from).
+forced (``SceneCalls.surface_interaction`` replaced by ``pi.compute_surface_interaction``).
 
 Three worker processes, each told in turn to render one frame, so that the ratios are of
 interleaved runs. Run alone: ``python -m mitsdf_studies.cornell_alone``.
@@ -24,13 +22,10 @@ def _worker(kind, mitsuba_call, size, spp):
     from mitsdf.trace import dispatch
     from mitsdf_studies.cornell import cornell_box
     if mitsuba_call:
-        # Study only: Mitsuba's call wherever the scene has more natives than are inlined.
-        init = dispatch.SceneCalls.__init__
-
-        def forced(self, scene):
-            init(self, scene)
-            self._alone = len(self._natives) > dispatch.INLINE_MAX
-        dispatch.SceneCalls.__init__ = forced
+        # Study only: Mitsuba's call for the native interactions.
+        def forced(self, pi, ray, ray_flags=mi.RayFlags.All, active=True):
+            return pi.compute_surface_interaction(ray, ray_flags, active)
+        dispatch.SceneCalls.surface_interaction = forced
     scene = mi.load_dict(cornell_box(kind == "sdf_path", {"type": kind, "max_depth": 5},
                                      size=size))
 

@@ -211,10 +211,7 @@ def _lanes(value, n):
                                    mi.RayFlags.All | mi.RayFlags.FollowShape],
                          ids=["all", "minimal", "follow"])
 @pytest.mark.parametrize("count", [1, dispatch.INLINE_MAX + 2])
-def test04_surface_interaction_matches_mitsuba(count, flags, monkeypatch):
-    # The scene's own dispatch, also where few other shapes are alive (then Mitsuba's call
-    # would serve, test05).
-    monkeypatch.setattr(dispatch, "OTHERS_MAX", -1)
+def test04_surface_interaction_matches_mitsuba(count, flags):
     scene = _natives(count)
     rng = np.random.default_rng(7)
     n = 4000
@@ -242,24 +239,32 @@ def test04_surface_interaction_matches_mitsuba(count, flags, monkeypatch):
     np.testing.assert_array_equal(as_ids(ours.instance), as_ids(theirs.instance))
 
 
-def test05_native_interactions_are_mitsubas_call_unless_many_other_shapes_live(monkeypatch):
-    """Mitsuba's call where the scene has more natives than the lookup inlines and no more
-    shapes live outside it than it has natives (it compiles shapes of one kind once: faster),
-    the scene's own lookup beside a larger scene."""
-    import gc
-    assert not dispatch.SceneCalls(_natives(dispatch.INLINE_MAX + 2))._alone   # off by default
-    monkeypatch.setattr(dispatch, "OTHERS_MAX", 32)
-    gc.collect()
-    scene = _natives(dispatch.INLINE_MAX + 2)
-    ids = kernel_data.registry_ids(mi.ShapePtr, scene.shapes())
-    bound = kernel_data.registry_bound("Shape")
-    assert bound is not None and bound > max(ids)
-    others = bound - 1 - len(ids)
-    assert dispatch.SceneCalls(scene)._alone == (others <= dispatch.INLINE_MAX + 2)
-    assert not dispatch.SceneCalls(_natives(dispatch.INLINE_MAX))._alone   # inlined
-    crowd = mi.load_dict({"type": "scene", **{f"s{i}": {"type": "sphere", "center": [i, 5, 0],
-                                                         "radius": 0.1}
-                                              for i in range(dispatch.OTHERS_MAX + 1)}})
-    assert kernel_data.registry_bound("Shape") > bound + dispatch.OTHERS_MAX
-    assert not dispatch.SceneCalls(scene)._alone
-    del crowd
+def _interaction_ops(count):
+    """Operations of the kernel that evaluates the native interactions of rays through a row
+    of ``count`` rectangles (one class)."""
+    d = {"type": "scene", "ball": {"type": "sdf_sphere", "center": [0, 3, 0]}}
+    for i in range(count):
+        d[f"r{i}"] = {"type": "rectangle", "to_world": T().translate([2.0 * i, 0, 0])}
+    scene = mi.load_dict(d)
+    x = dr.arange(mi.Float, 64) * (2.0 * count / 64)
+    ray = mi.Ray3f(mi.Point3f(x, 0.1, 5.0), mi.Vector3f(0, 0, -1))
+    pi = scene.ray_intersect_preliminary(ray)
+    dr.eval(pi)
+    with dr.scoped_set_flag(dr.JitFlag.KernelHistory, True):
+        dr.kernel_history()
+        si = dispatch.SceneCalls(scene).surface_interaction(pi, ray)
+        assert np.array(si.is_valid()).sum() > 16
+        dr.eval(si)
+        history = dr.kernel_history()
+    return max(k.get("operation_count", 0) for k in history)
+
+
+def test05_shapes_of_one_class_compile_once():
+    """The lookup's switch compiles the shapes of one class once, as Mitsuba's call does: its
+    kernel does not grow with their number. (Each shape returned its own pointer, a literal
+    that kept their bodies apart: 4 rectangles and a mesh gave 4673 operations on the Cornell
+    box against Mitsuba's 4294, now 4224.)"""
+    few, many = _interaction_ops(dispatch.INLINE_MAX + 1), _interaction_ops(3 * dispatch.INLINE_MAX)
+    print(f"operations: {few} with {dispatch.INLINE_MAX + 1} rectangles, {many} with "
+          f"{3 * dispatch.INLINE_MAX}")
+    assert many == few

@@ -119,27 +119,3 @@ def registry_ids(pointer_type, objects):
     if dr.flag(dr.JitFlag.FreezingScope):
         return [int(dr.reinterpret_array(mi.UInt32, pointer_type(o))[0]) for o in objects]
     return dr.reinterpret_array(mi.UInt32, pointer_type(objects)).numpy().tolist()
-
-
-def registry_bound(domain):
-    """One past the largest registry id of a live Mitsuba object of ``domain`` ("Shape",
-    "BSDF", ...) in this variant, or None where it cannot be asked. Dr.Jit 1.5 has no Python
-    binding of ``jit_registry_id_bound``; its C++ symbol is read from the Dr.Jit core library
-    (the pinned release), and any failure answers None: callers then assume many objects."""
-    global _id_bound
-    if _id_bound is None:
-        try:
-            import ctypes
-            import os
-            lib = ctypes.CDLL(os.path.join(os.path.dirname(dr.__file__), "libdrjit-core.so"))
-            fn = lib._Z21jit_registry_id_boundPKcS0_
-            fn.restype, fn.argtypes = ctypes.c_uint32, [ctypes.c_char_p, ctypes.c_char_p]
-            _id_bound = fn
-        except (OSError, AttributeError):
-            _id_bound = False
-    if _id_bound is False:
-        return None
-    return int(_id_bound(mi.variant().encode(), domain.encode())) + 1
-
-
-_id_bound = None

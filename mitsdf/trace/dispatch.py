@@ -18,14 +18,10 @@ shapes instead, indexed per lane by the registry id of the lane's shape:
   ``mi.DirectionSample3f(scene, si, ref)``, the emitter gathered from a table.
 - ``surface_interaction(pi, ray, ...)``: ``pi.compute_surface_interaction`` for hits of the
   scene's native shapes, dispatched as ``bsdf`` (a 1-sphere frame on a native floor took 1.2
-  ms alone and 33.5 ms beside the 256-sphere scene, 8x8; now 1.9). Where the scene has more
-  than ``INLINE_MAX`` native shapes and no more shapes live outside it than it has natives
-  (``kernel_data.registry_bound``), Mitsuba's own call: the switch over the shapes' bound
-  methods traces each shape's code on its own (650 more operations in ``sdf_path``'s kernel
-  on the Cornell box, whose six rectangles Mitsuba's call compiles once), and made
-  ``sdf_path`` x1.24 ``path`` there against x0.93 with Mitsuba's call (one thread, 128^2, 16
-  spp); but Mitsuba's call costs more with every shape alive (an analytic sphere's frame at
-  512^2: 9.2 ms by the lookup, 11.0 by Mitsuba's call beside 24 other shapes).
+  ms alone and 33.5 ms beside the 256-sphere scene, 8x8; now 1.9). Shapes of one class
+  share one compiled body, as in Mitsuba's call (``_anonymous``): ``sdf_path`` on the Cornell
+  box, each scene alone in a process, went from x1.15 ``path`` to x0.98-1.03 (x0.96-1.01
+  with Mitsuba's call), the same image bit for bit.
 
 Scenes with instances (or no shapes) get Mitsuba's own calls: a shapegroup's shapes, which its
 hits name, are out of Python's reach in Mitsuba 3.9.1. The tables are data, not literals (the
@@ -44,13 +40,6 @@ from mitsdf.shapes.shape_record import is_sdf_shape
 # Up to INLINE_MAX BSDFs inlined, up to SWITCH_MAX a dr.switch, more Mitsuba's calls.
 INLINE_MAX = 3
 SWITCH_MAX = 16
-# Native interactions: Mitsuba's call where at most this many shapes outside the scene live
-# (and no more than the scene's natives). Off (-1) by default: Mitsuba's call traces every
-# shape alive, so its kernels change with what else the process holds; 32 is the setting
-# measured above. (The test suite compiled 300-500 new kernels on each run with 32, and
-# about 400 with it off: most of that was NumPy memory's alignment, see
-# ``kernel_data.from_numpy``; what Mitsuba's call adds alone is not measured.)
-OTHERS_MAX = -1
 
 # The BSDF methods mitsdf's integrators call, with the number of arguments before ``active``.
 _ARGUMENTS = {"eval": 3, "pdf": 3, "eval_pdf": 3, "sample": 4, "eval_diffuse_reflectance": 1,
@@ -91,10 +80,6 @@ class SceneCalls:
         self._slots = slots if 1 < len(self._bsdfs) <= SWITCH_MAX else None
         self._emitter_slots, self._emitters = emitter_slots, emitters
         self._native_slots = native_slots
-        bound = kernel_data.registry_bound("Shape")
-        others = None if bound is None else bound - 1 - len(shapes)
-        self._alone = (len(self._natives) > INLINE_MAX and others is not None
-                       and others <= min(OTHERS_MAX, len(self._natives)))
 
     def bsdf(self, si):
         """``si.bsdf()``."""
@@ -120,16 +105,15 @@ class SceneCalls:
         """``pi.compute_surface_interaction(ray, ray_flags, active)`` for hits of the scene's
         native shapes: each shape's own ``compute_surface_interaction`` on its lanes, then
         what Mitsuba's ``finalize_surface_interaction`` does."""
-        if (self._mitsuba_calls or self._alone or not self._natives
-                or len(self._natives) > SWITCH_MAX):
+        if self._mitsuba_calls or not self._natives or len(self._natives) > SWITCH_MAX:
             return pi.compute_surface_interaction(ray, ray_flags, active)
         active = mi.Bool(active) & pi.is_valid()
         slot = _lookup(self._native_slots, pi.shape, active)
         active &= slot > 0
-        si = _dispatch([s.compute_surface_interaction for s in self._natives], slot - 1,
-                       (ray, pi, ray_flags), active)
+        si = _dispatch([_anonymous(s.compute_surface_interaction) for s in self._natives],
+                       slot - 1, (ray, pi, ray_flags), active)
         si.t = dr.select(active, si.t, dr.inf)
-        si.shape = dr.select(active, si.shape, dr.zeros(mi.ShapePtr))
+        si.shape = dr.select(active, pi.shape, dr.zeros(mi.ShapePtr))
         si.instance = dr.select(active, si.instance, dr.zeros(mi.ShapePtr))
         si.time, si.wavelengths = ray.time, ray.wavelengths
         if mi.has_flag(ray_flags, mi.RayFlags.ShadingFrame):
@@ -202,6 +186,23 @@ def _dispatch(targets, index, args, on):
         value = target(*args, mine)
         out = value if out is None else dr.select(mine, value, out)
     return dr.select(on, out, _zeros_like(out))
+
+
+def _anonymous(method):
+    """``method`` (a shape's ``compute_surface_interaction``) with the shape pointer it returns
+    left null, so that the shapes of one class trace the same code (the caller sets the
+    pointer from the preliminary intersection's).
+
+    Why: each shape returns its own pointer, a literal that differs from shape to shape, so
+    that ``dr.switch`` compiled every shape's code apart (Dr.Jit merges only identical
+    bodies) where Mitsuba's call compiles a class once. Measured on the Cornell box
+    (``sdf_path``, 3 rectangles and a mesh): four bodies of 249 LLVM lines, against one of
+    248 and one of 130 with Mitsuba's call."""
+    def call(ray, pi, ray_flags, active):
+        si = method(ray, pi, ray_flags, active)
+        si.shape = dr.zeros(mi.ShapePtr, dr.width(si.t))
+        return si
+    return call
 
 
 def _zeros_like(value):
