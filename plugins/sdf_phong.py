@@ -53,6 +53,7 @@ import drjit as dr
 import mitsuba as mi
 
 from mitsdf.diff import warp
+from mitsdf.platform import kernel_data
 from mitsdf.platform.props import (ConstantColor, ParameterError, check_value, fail,
                                    read_bool, read_float, read_int, read_rgb, read_string,
                                    reject_unknown)
@@ -203,6 +204,10 @@ class SDFPhong(warp.WarpedRBIntegrator):
         replays the same light samples) and propagate through that one shading: forward
         returns the radiance's derivative, backward accumulates δL · L into the parameters.
         Nothing is replayed along a path: sdf_phong shades the first hit only."""
+        with kernel_data.own_arrays():
+            return self._sample(mode, scene, sampler, ray, δL, δaovs, active)
+
+    def _sample(self, mode, scene, sampler, ray, δL, δaovs, active):
         active = mi.Bool(active)
         if mode == dr.ADMode.Primal:
             L, hit, aovs = self.shade(scene, sampler, mi.Ray3f(ray), active)

@@ -101,6 +101,10 @@ class SDFShape(mi.Mesh):
     # Optional penumbra(o, d, t0, t1, **params) -> min over [t0, t1] of the distance / t along
     # the line (mitsdf.trace.penumbras): the undistorted primitive's soft shadow in closed form.
     PENUMBRA = None
+    # Optional gradient(q, **params) -> the distance's gradient at q in the primitive's frame,
+    # in closed form (``mitsdf.shapes.primitives``): the undistorted primitive's normals
+    # without tracing an AD graph. Without one, reverse-mode AD of the distance.
+    GRADIENT = None
     # Optional uv(q, **params) -> (uv, dp_du, dp_dv): the undistorted primitive's surface
     # parameterisation at q, derivatives in the primitive's frame
     # (mitsdf.shapes.parameterisations). Without one, hits get uv = 0.

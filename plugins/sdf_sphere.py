@@ -39,7 +39,7 @@ SDFSphere = sdf_class(
     params=(Param("radius", "float", 1.0, positive=True),),
     bounds=lambda v: ([-v["radius"]] * 3, [v["radius"]] * 3),
     exact=by_name(intersections.sphere),  # undistorted: closed forms
-    penumbra=by_name(penumbras.sphere),
+    penumbra=by_name(penumbras.sphere), gradient=primitives.sphere_gradient,
     uv=parameterisations.sphere, doc=__doc__)
 
 mi.register_shape("sdf_sphere", SDFSphere)

@@ -109,3 +109,25 @@ def test05_plane_from_below_and_parallel(closed_form):
     t, n = mitsdf_hits(scene, o, d, closed_form=closed_form)
     assert t[0] == pytest.approx(1.0) and n[0] == pytest.approx([0, 1, 0])  # exit, out-facing
     assert np.isinf(t[1:]).all()
+
+
+def test06_sphere_gradient_in_closed_form():
+    """An undistorted sphere's normals come from its closed-form gradient (``GRADIENT``), equal
+    to reverse-mode AD of its distance, which a distorted or modified sphere keeps using."""
+    import dataclasses
+    import drjit as dr
+    from mitsdf.platform import kernel_data
+    from mitsdf.trace import shape_trace
+    plain = load({"type": "sdf_sphere", "radius": 0.7, "center": [0.1, 0.2, 0.3]}).shapes()[0]
+    record = plain.record
+    assert record.gradient is not None
+    rng = np.random.default_rng(3)
+    pts = np.concatenate([rng.normal(size=(2000, 3)) * s for s in (1e-3, 0.7, 30.0)])
+    q = kernel_data.from_numpy(mi.Vector3f, *pts.T)
+    closed = np.array(shape_trace.local_gradient(record, q))
+    by_ad = np.array(shape_trace.local_gradient(dataclasses.replace(record, gradient=None), q))
+    np.testing.assert_allclose(closed, by_ad, atol=1e-6)
+    for changed in ({"distort_beta": 0.1}, {"onion": 0.05}):
+        shape = load({"type": "sdf_sphere", "radius": 0.7, **changed}).shapes()[0]
+        assert shape.record.gradient is None, changed
+    assert dr.all(dr.isfinite(shape_trace.local_gradient(record, mi.Vector3f(0.0))), axis=None)

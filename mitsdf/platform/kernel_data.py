@@ -8,6 +8,8 @@ variable: editing a parameter changes values and compiles nothing, and loading t
 again compiles nothing either.
 """
 
+import contextlib
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
@@ -58,6 +60,22 @@ def from_numpy(kind, *columns):
     return kind(*out)
 
 
+_own = [0]     # own_arrays' depth
+
+
+@contextlib.contextmanager
+def own_arrays():
+    """Within it ``host_aligned`` passes everything through: for integrators, whose rays are
+    made by Dr.Jit (the sensor's, the shading point's), never NumPy memory. Why: its walk of
+    a ray's fields cost about 0.08 ms per ``sdf_phong`` frame (4x4, interleaved), a frame
+    whose whole tracing is about 1.5 ms."""
+    _own[0] += 1
+    try:
+        yield
+    finally:
+        _own[0] -= 1
+
+
 def host_aligned(value):
     """``value`` (a Dr.Jit array or a Dr.Jit struct such as ``mi.Ray3f``) with each evaluated
     LLVM array whose memory is not aligned to 64 bytes copied into memory that is
@@ -72,7 +90,7 @@ def host_aligned(value):
     own allocations are aligned, so only such mapped memory is copied (one host copy per
     component); a ray computed lazily from NumPy arrays reads them in its own kernel, which
     no copy here can reach: evaluate it (``dr.eval``) or make it from ``from_numpy``'s arrays."""
-    if dr.flag(dr.JitFlag.FreezingScope) or dr.flag(dr.JitFlag.SymbolicScope):
+    if _own[0] or dr.flag(dr.JitFlag.FreezingScope) or dr.flag(dr.JitFlag.SymbolicScope):
         return value
     fields = getattr(type(value), "DRJIT_STRUCT", None)
     if fields is not None:

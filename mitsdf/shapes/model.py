@@ -102,7 +102,7 @@ def lipschitz_bound(cls, plugin, distortion, values):
 
 
 def kernels(cls, integers):
-    """(distance, exact, uv, penumbra) of the primitive ``cls`` in the form f(..., P) (P: the
+    """(distance, exact, uv, penumbra, gradient) of the primitive ``cls`` in the form f(..., P) (P: the
     record's params, of which each reads its primitive's parameters only), with the integer
     parameters ``integers`` (a tuple of (name, value)) bound. Made once per class and
     integers."""
@@ -113,18 +113,19 @@ def kernels(cls, integers):
     if integers not in cache:
         names = tuple(p.name for p in cls.PARAMS if p.kind != "integer")
         cache[integers] = tuple(_bind(fn, integers, names)
-                                for fn in (cls.FUNCTION, cls.EXACT, cls.UV, cls.PENUMBRA))
+                                for fn in (cls.FUNCTION, cls.EXACT, cls.UV, cls.PENUMBRA,
+                                           cls.GRADIENT))
     return cache[integers]
 
 
 def primitive_core(shape, values, distortion, modifiers):
     """A primitive's ``Core``: its kernels, parameters, bounds and Lipschitz factor."""
-    distance, exact, uv, penumbra = type(shape).kernels(shape.integers)
+    distance, exact, uv, penumbra, gradient = type(shape).kernels(shape.integers)
     spec = [(p.name, p.type, values[p.name]) for p in shape.PARAMS if p.kind != "integer"]
     return Core(key=(type(shape), shape.integers), distance=distance, spec=spec,
                 bounds=shape.local_bounds(values),
                 lipschitz=shape.lipschitz_bound(distortion, values) / distortion.lipschitz(),
-                exact=exact, uv=uv, penumbra=penumbra)
+                exact=exact, uv=uv, penumbra=penumbra, gradient=gradient)
 
 
 # ---- construction -----------------------------------------------------------------------------
@@ -301,7 +302,8 @@ def assemble(shape):
         core.spec + distortion.kernel_spec() + modifiers.kernel_spec(), bounds,
         values["center"], matrix, distortion, uv, sources=shape._sources(), lipschitz=L,
         key=key, children=core.children, material=material,
-        penumbra=core.penumbra if plain else None, stacked=core.stacked)
+        penumbra=core.penumbra if plain else None, stacked=core.stacked,
+        gradient=core.gradient if plain else None)
     return values, [v for p in corners for v in p]
 
 
@@ -373,9 +375,9 @@ class Core:
     """What a shape holds in its own frame (``primitive_core``, a composite's or a grid's)."""
 
     def __init__(self, key, distance, spec, bounds, lipschitz=1.0, exact=None, uv=None,
-                 children=(), material=None, penumbra=None, stacked=None):
+                 children=(), material=None, penumbra=None, stacked=None, gradient=None):
         self.key, self.distance, self.spec, self.bounds = key, distance, spec, bounds
-        self.stacked = stacked
+        self.stacked, self.gradient = stacked, gradient
         self.lipschitz, self.exact, self.uv = lipschitz, exact, uv
         self.children, self.material, self.penumbra = children, material, penumbra
 
@@ -394,14 +396,14 @@ def class_name(plugin):
 
 
 def sdf_class(name, distance, params, bounds, lipschitz=1.0, uv=None, exact=None, doc=None,
-              penumbra=None):
+              penumbra=None, gradient=None):
     """The plugin class (a subclass of the active variant's ``SDFShape``, ``set_base``) of
     the distance function ``distance(q, **params)``, for the plugin ``name``: how every mitsdf
     primitive is made, the built-in ones and ``mitsdf.register_sdf``'s. ``params``: a sequence
     of ``Param``; ``bounds``: a (lo, hi) pair, a callable of the parameter values (Python
     numbers) returning one, or None (unbounded); ``lipschitz``: a float or a callable of the
-    values; ``uv``, ``exact``, ``penumbra``: as ``SDFShape.UV``, ``SDFShape.EXACT`` and
-    ``SDFShape.PENUMBRA``; ``doc``: the plugin's reference. Registering it with Mitsuba is the
+    values; ``uv``, ``exact``, ``penumbra``, ``gradient``: as ``SDFShape.UV``,
+    ``SDFShape.EXACT``, ``SDFShape.PENUMBRA`` and ``SDFShape.GRADIENT``; ``doc``: the plugin's reference. Registering it with Mitsuba is the
     caller's."""
     if bounds is not None and not callable(bounds):
         pair = bounds
@@ -412,6 +414,7 @@ def sdf_class(name, distance, params, bounds, lipschitz=1.0, uv=None, exact=None
              "UV": None if uv is None else staticmethod(uv),
              "EXACT": None if exact is None else staticmethod(exact),
              "PENUMBRA": None if penumbra is None else staticmethod(penumbra),
+             "GRADIENT": None if gradient is None else staticmethod(gradient),
              "__doc__": doc if doc is not None else distance.__doc__,
              "__module__": getattr(distance, "__module__", __name__)}
     if _base[0] is None:

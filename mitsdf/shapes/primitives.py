@@ -35,6 +35,13 @@ def sphere(q, radius):
     return safe_norm(q) - radius
 
 
+def sphere_gradient(q, radius):
+    """The gradient of ``sphere``: q / |q| (0 at q = 0, where AD of ``safe_norm``'s max-norm
+    gives an axis: no surface point is there)."""
+    n2 = dr.squared_norm(q)
+    return q * dr.select(n2 > 0.0, dr.rsqrt(n2), 0.0)
+
+
 def box(q, half_extents):
     """exact (Quilez sdBox): outside distance plus the inside distance to the nearest face."""
     d = dr.abs(q) - half_extents

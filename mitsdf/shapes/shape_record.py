@@ -63,6 +63,8 @@ class ShapeRecord:
     # the record was made: what ``has_gradients`` checks at each query
     own_sources: Optional[dict] = None
     grad_children: tuple = ()
+    # gradient(q, params) -> the field's gradient at q, a closed form (undistorted only)
+    gradient: Optional[Callable] = None
 
     def local_distance(self, q):
         """Distance bound at the centred local point q (divide by L for a safe step)."""
@@ -71,7 +73,7 @@ class ShapeRecord:
 
 def make_record(kind, distance, exact, param_spec, bounds, center, matrix, distortion,
                 uv=None, sources=None, lipschitz=1.0, key=(), children=(), material=None,
-                penumbra=None, stacked=None):
+                penumbra=None, stacked=None, gradient=None):
     """The record of a shape, and its world bounding-box corners (the carrier's vertices).
 
     ``distance``: the field f(q, params) (``mitsdf.shapes.modifiers.compose``); ``param_spec``:
@@ -104,7 +106,7 @@ def make_record(kind, distance, exact, param_spec, bounds, center, matrix, disto
     record = ShapeRecord(kind, distance, exact, params, distortion, values, bound, shadow, uv,
                          _host(spec), None if sources is None else dict(sources),
                          key + (bound[0],), tuple(spec), tuple(children), material, penumbra,
-                         stacked, own, grad_children)
+                         stacked, own, grad_children, gradient)
     world = [[sum(matrix[i][j] * p[j] for j in range(3)) + matrix[i][3] for i in range(3)]
              for p in corners]
     return record, world

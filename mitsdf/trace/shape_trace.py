@@ -114,10 +114,15 @@ AXES = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
 
 
 def local_gradient(record, q, settings=None):
-    """The gradient of the record's distance at the local point q, detached: by reverse-mode
-    AD on a detached copy of q (the record's values are detached too, so no gradient leaks
-    into a parameter), or central differences when ``settings.normals == "fd"``."""
+    """The gradient of the record's distance at the local point q, detached: the record's
+    closed form where it has one (an undistorted primitive's ``GRADIENT``), else by
+    reverse-mode AD on a detached copy of q (the record's values are detached too, so no
+    gradient leaks into a parameter); or central differences when ``settings.normals ==
+    "fd"``."""
     q = dr.detach(q)
+    if record.gradient is not None and (settings is None or settings.normals == "ad"):
+        # The undistorted primitive's own (exact, as AD's): no AD graph to trace per frame.
+        return record.gradient(q, record.params)
     if settings is not None and settings.normals == "fd":
         h = settings.fd_step
         return mi.Vector3f([record.local_distance(q + h * mi.Vector3f(e))
