@@ -46,8 +46,7 @@ def cornell_box(sdf, integrator, light=True, size=32):
     if sdf:
         d["metal"] = {"type": "sdf_sphere", "center": METAL_BALL[0], "radius": METAL_BALL[1],
                       "bsdf": ROUGH_METAL}
-        # Sphere-traced (sdf_sphere has no closed form): refraction goes through the tracer's
-        # exit points of rays that start inside.
+        # Undistorted: in closed form, exits of rays that start inside (refraction) included.
         d["glass"] = {"type": "sdf_sphere", "center": GLASS_BALL[0], "radius": GLASS_BALL[1],
                       "bsdf": GLASS}
         d["cube"] = {"type": "sdf_box", "half_extents": [1.0, 1.0, 1.0], "to_world": CUBE,
