@@ -5,9 +5,10 @@ u, u + h ex, u + h ey, the field at u), the trade behind ``mitsdf.diff.warp.H_DI
 Two measures. The derivatives' mean, standard error and spread over seeds, forward mode, on
 two scenes of the test suite: an ``sdf_grid``'s silhouette (tests/test_sdf_grid.py test04,
 d/d a global offset of the data, sum(image W), 16 spp) and a smooth union's ``smoothness`` at
-0.26 (tests/test_parameter_bounds.py's two spheres 0.1 apart, sum of the image, 32 spp); and the time of a gradient render
-at the warp's defaults over the plain one on ``warp_trade``'s workload, all schemes
-interleaved in one process. The central scheme is this study's own (the library keeps only
+0.26 (tests/test_parameter_bounds.py's two spheres 0.1 apart, sum of the image, 32 spp);
+and the time of a gradient render at the warp's defaults over the plain one on
+``warp_trade``'s workload, all schemes interleaved in one process. The direction fields'
+step (``H_EM``) goes with each scheme: 3e-4 for the two at h 0.02, the default with it. The central scheme is this study's own (the library keeps only
 the forward one). Run from the repository root (it reads the scenes from tests/):
 
     python -m mitsdf_studies.warp_stencil [--seeds 32] [--runs 9]
@@ -37,15 +38,22 @@ def _central(warp):
     return stencil, mean_and_divergence
 
 
+_LIBRARY = []   # the library's own (stencil, divergence, H_DIV, H_EM), before any patching
+
+
 def _schemes(warp):
-    forward = (warp._stencil, warp._value_and_divergence)
+    if not _LIBRARY:
+        _LIBRARY.extend((warp._stencil, warp._value_and_divergence, warp.H_DIV, warp.H_EM))
+    stencil, divergence, h_div, h_em = _LIBRARY
+    forward = (stencil, divergence)
     central = _central(warp)
-    return {"central, h 0.02": central + (2e-2,), "forward, h 0.02": forward + (2e-2,),
-            f"forward, h {warp.H_DIV:g} (the default)": forward + (warp.H_DIV,)}
+    return {"central, h 0.02": central + (2e-2, 3e-4),
+            "forward, h 0.02": forward + (2e-2, 3e-4),
+            f"forward, h {h_div:g} (the default)": forward + (h_div, h_em)}
 
 
 def _use(warp, scheme):
-    warp._stencil, warp._value_and_divergence, warp.H_DIV = scheme
+    warp._stencil, warp._value_and_divergence, warp.H_DIV, warp.H_EM = scheme
 
 
 def spreads(seeds):
@@ -62,7 +70,7 @@ def spreads(seeds):
         g = [idv.forward(grid, "s.data", idv.WEIGHTS, s) for s in range(1, seeds + 1)]
         b = [bounds._forward(blend, "s.smoothness", s) for s in range(seeds)]
         out[name] = (np.array(g), np.array(b))
-    _use(warp, _schemes(warp)[f"forward, h {warp.H_DIV:g} (the default)"])
+    _use(warp, _LIBRARY)
     return out
 
 
@@ -80,7 +88,7 @@ def timings(runs):
         for mode, fn in (("forward", fwd), ("reverse", rev)):
             fns[f"{name} {mode}"] = (lambda fn=fn, scheme=scheme: (_use(warp, scheme), fn()))
     ms = timed_together(fns, runs)
-    _use(warp, schemes[f"forward, h {warp.H_DIV:g} (the default)"])
+    _use(warp, _LIBRARY)
     base = ms["plain forward"] + ms["plain reverse"]
     return {name: (ms[f"{name} forward"] + ms[f"{name} reverse"]) / base for name in schemes}
 

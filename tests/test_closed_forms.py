@@ -127,7 +127,19 @@ def test06_sphere_gradient_in_closed_form():
     closed = np.array(shape_trace.local_gradient(record, q))
     by_ad = np.array(shape_trace.local_gradient(dataclasses.replace(record, gradient=None), q))
     np.testing.assert_allclose(closed, by_ad, atol=1e-6)
-    for changed in ({"distort_beta": 0.1}, {"onion": 0.05}):
+    for changed in ({"distort_beta": 0.1}, {"onion": 0.05}, {"round": 0.05},
+                    {"repeat": [3.0, 0.0, 0.0]}):
         shape = load({"type": "sdf_sphere", "radius": 0.7, **changed}).shapes()[0]
         assert shape.record.gradient is None, changed
     assert dr.all(dr.isfinite(shape_trace.local_gradient(record, mi.Vector3f(0.0))), axis=None)
+    # normals "fd" keeps its central differences: the closed form is not called.
+    from mitsdf.trace.tracer import TracerSettings
+
+    def refused(q, params):
+        raise AssertionError("closed-form gradient called")
+    probe = dataclasses.replace(record, gradient=refused)
+    fd = np.array(shape_trace.local_gradient(probe, q, TracerSettings.make(normals="fd")))
+    fd = fd / np.linalg.norm(fd, axis=0)          # a direction (differences, not over 2h)
+    assert np.abs(fd[:, 2000:4000] - closed[:, 2000:4000]).max() < 1e-2   # |q| ~ 0.7
+    with pytest.raises(AssertionError, match="closed-form"):
+        shape_trace.local_gradient(probe, q, TracerSettings.make(normals="ad"))

@@ -262,7 +262,7 @@ def _interaction_ops(count):
 def test05_shapes_of_one_class_compile_once():
     """The lookup's switch compiles the shapes of one class once, as Mitsuba's call does: its
     kernel does not grow with their number. (Each shape returned its own pointer, a literal
-    that kept their bodies apart: 4 rectangles and a mesh gave 4673 operations on the Cornell
+    that kept their bodies apart: 3 rectangles and a mesh gave 4673 operations on the Cornell
     box against Mitsuba's 4294, now 4224.)"""
     few, many = _interaction_ops(dispatch.INLINE_MAX + 1), _interaction_ops(3 * dispatch.INLINE_MAX)
     print(f"operations: {few} with {dispatch.INLINE_MAX + 1} rectangles, {many} with "

@@ -117,8 +117,8 @@ def test02_clipped_adam_reaches_the_bound_and_runs_on():
     from 0.3 at 8 spp (this test's first form) leave no neck below k 0.2: a flat loss whose
     gradient is noise (measured: mean 0.5e-3, sd 2e-3 at k 0.05-0.15), and Adam walked at
     random there, reaching 0 with some seeds and not others (3 of 4 seed offsets with the
-    warp's central differences, 2 of 4 with its forward ones). This form reached 0 within 22 iterations at 8 of 8 seed offsets
-    (2026-12-25)."""
+    warp's central differences, 2 of 4 with its forward ones). This form reached 0 within 22
+    iterations at 8 of 8 seed offsets (2026-12-25)."""
     target = mi.render(_scene(_blend(0.0, 0.0), spp=128), seed=1)
     scene = _scene(_blend(0.2, 0.0), spp=32)
     params = mi.traverse(scene)

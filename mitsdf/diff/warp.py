@@ -54,9 +54,9 @@ its background weight is that of a point ``K_EM`` times its regulariser (``warp_
 concentrated at the shadow edges (measured with a regulariser of 1e-2 and ``K_EM`` 4, i.e. spread
 over the small light: -5% to -10%; with K_EM 2, -12% from the normalisation). Measured
 (tests/test_shadow_edges.py, a sphere's shadow on a native floor from a sphere light of
-radius 0.15, 16 spp): radius -2247 (FD -2264), centre -1329 (-1358), a distorted sphere's
-distort_beta 1164 (1159) (at 96 points without the refinement; the tests hold at the
-defaults).
+radius 0.15, 16 spp, the defaults, 2026-12-25): radius -2258 (FD -2264), centre -1336 (-1358),
+a distorted sphere's distort_beta 1163 (1159); with the four-evaluation stencil this replaced
+(central differences at 3e-4), -2265, -1339 and 1165.
 
 The first bounce's BSDF sample gets the same treatment (its direction fixed in the world,
 the origin the attached surface point; ``sdf_path``'s replay holds that direction fixed in the
@@ -366,9 +366,9 @@ def _grid_warp(pairs, sensor, pos, settings):
     over the film's sample positions (crop and border), interpolated bilinearly; the
     divergence is the interpolant's, so that the Jacobian is exactly that of the field used.
 
-    Why: the field costs its points per evaluation, and the stencil evaluates it four times
+    Why: the field costs its points per evaluation, and the stencil evaluates it three times
     per sample; the grid evaluates it once per node, (crop / g)^2 nodes for any sample count
-    (at 48^2, 16 spp and g 0.25: a quarter of the stencil's evaluations). The price is a
+    (at 48^2, 16 spp and g 0.25: a third of the stencil's evaluations). The price is a
     bias: the interpolant differs from the field at a silhouette, where the field has a kink
     (its weights' |f|), by O(g). Measured on the distorted sphere of
     ``mitsdf_studies.distorted_derivatives`` (32^2): -4.2%, -2.1%, -0.9%, -0.3% from the
@@ -427,9 +427,10 @@ def _value_and_divergence(V3, n, h):
     d/d(a global offset) of an sdf_grid's silhouette (tests/test_sdf_grid.py test04's scene,
     finite differences 6397) 6295 +- 85 (sd 482) with central differences at h 0.02 px, 6255
     +- 121 (sd 686) with forward at 0.02, 6369 +- 94 (sd 533) with forward at 0.04; a smooth
-    union's smoothness (tests/test_parameter_bounds.py's blend at 0.26) -31.8 +- 6.4 (sd 36),
-    -25.6 +- 9.4 (sd 53), -26.9 +- 6.8 (sd 38). Forward differences at twice the step spread
-    as central ones do, with the same means, at three quarters of the evaluations."""
+    union's smoothness (two spheres 0.1 apart at 0.26) -31.8 +- 6.4 (sd 36), -25.6 +- 9.4
+    (sd 53), -26.9 +- 6.8 (sd 38). Forward differences at twice the step spread as central
+    ones do, with the same means, at three quarters of the evaluations
+    (``python -m mitsdf_studies.warp_stencil``)."""
     p = [_gather(V3, dr.arange(mi.UInt32, n) + i * n) for i in range(3)]
     return p[0], ((p[1].x - p[0].x) + (p[2].y - p[0].y)) / h
 

@@ -9,6 +9,7 @@ again compiles nothing either.
 """
 
 import contextlib
+import threading
 
 import drjit as dr
 import mitsuba as mi
@@ -60,7 +61,7 @@ def from_numpy(kind, *columns):
     return kind(*out)
 
 
-_own = [0]     # own_arrays' depth
+_own = threading.local()     # own_arrays' depth, per thread (``depth``)
 
 
 @contextlib.contextmanager
@@ -69,11 +70,11 @@ def own_arrays():
     made by Dr.Jit (the sensor's, the shading point's), never NumPy memory. Why: its walk of
     a ray's fields cost about 0.08 ms per ``sdf_phong`` frame (4x4, interleaved), a frame
     whose whole tracing is about 1.5 ms."""
-    _own[0] += 1
+    _own.depth = getattr(_own, "depth", 0) + 1
     try:
         yield
     finally:
-        _own[0] -= 1
+        _own.depth -= 1
 
 
 def host_aligned(value):
@@ -90,7 +91,8 @@ def host_aligned(value):
     own allocations are aligned, so only such mapped memory is copied (one host copy per
     component); a ray computed lazily from NumPy arrays reads them in its own kernel, which
     no copy here can reach: evaluate it (``dr.eval``) or make it from ``from_numpy``'s arrays."""
-    if _own[0] or dr.flag(dr.JitFlag.FreezingScope) or dr.flag(dr.JitFlag.SymbolicScope):
+    if (getattr(_own, "depth", 0) or dr.flag(dr.JitFlag.FreezingScope)
+            or dr.flag(dr.JitFlag.SymbolicScope)):
         return value
     fields = getattr(type(value), "DRJIT_STRUCT", None)
     if fields is not None:

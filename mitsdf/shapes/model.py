@@ -102,10 +102,10 @@ def lipschitz_bound(cls, plugin, distortion, values):
 
 
 def kernels(cls, integers):
-    """(distance, exact, uv, penumbra, gradient) of the primitive ``cls`` in the form f(..., P) (P: the
-    record's params, of which each reads its primitive's parameters only), with the integer
-    parameters ``integers`` (a tuple of (name, value)) bound. Made once per class and
-    integers."""
+    """(distance, exact, uv, penumbra, gradient) of the primitive ``cls`` in the form
+    f(..., P) (P: the record's params, of which each reads its primitive's parameters only),
+    with the integer parameters ``integers`` (a tuple of (name, value)) bound. Made once per
+    class and integers."""
     cache = cls.__dict__.get("_kernels")
     if cache is None:
         cache = {}
@@ -403,7 +403,8 @@ def sdf_class(name, distance, params, bounds, lipschitz=1.0, uv=None, exact=None
     of ``Param``; ``bounds``: a (lo, hi) pair, a callable of the parameter values (Python
     numbers) returning one, or None (unbounded); ``lipschitz``: a float or a callable of the
     values; ``uv``, ``exact``, ``penumbra``, ``gradient``: as ``SDFShape.UV``,
-    ``SDFShape.EXACT``, ``SDFShape.PENUMBRA`` and ``SDFShape.GRADIENT``; ``doc``: the plugin's reference. Registering it with Mitsuba is the
+    ``SDFShape.EXACT``, ``SDFShape.PENUMBRA`` and ``SDFShape.GRADIENT``; ``doc``: the
+    plugin's reference. Registering it with Mitsuba is the
     caller's."""
     if bounds is not None and not callable(bounds):
         pair = bounds

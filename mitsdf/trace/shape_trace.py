@@ -122,7 +122,7 @@ def local_gradient(record, q, settings=None):
     q = dr.detach(q)
     if record.gradient is not None and (settings is None or settings.normals == "ad"):
         # The undistorted primitive's own (exact, as AD's): no AD graph to trace per frame.
-        return record.gradient(q, record.params)
+        return dr.detach(record.gradient(q, record.params))
     if settings is not None and settings.normals == "fd":
         h = settings.fd_step
         return mi.Vector3f([record.local_distance(q + h * mi.Vector3f(e))
