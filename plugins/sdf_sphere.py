@@ -8,7 +8,9 @@ Plus the parameters every SDF shape takes (``center``, ``to_world``, ``bsdf``, t
 distortion and the remap; see ``sdf_shape``). Distance: exact. Undistorted (no
 distortion, no remap), it is intersected in closed form (``mitsdf.trace.intersections``), and its
 soft shadow is the exact minimum of the penumbra term the march samples
-(``mitsdf.trace.penumbras``), unless the tracer setting ``closed_form`` is false.
+(``mitsdf.trace.penumbras``), unless the tracer setting ``closed_form`` is false; its normals
+are the distance's gradient in closed form, q / abs(q), equal to the AD gradient the other
+shapes take (whatever ``closed_form``; ``normals`` "fd" keeps central differences).
 
 uv: Mitsuba's ``sphere`` parameterisation, so that a texture maps onto ``sdf_sphere`` as onto a
 ``sphere`` of the same ``to_world``, ``center`` and ``radius``. With q = (inverse of
