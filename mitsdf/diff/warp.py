@@ -349,15 +349,15 @@ def reparameterise(scene, sensor, pos, time, settings):
     n = dr.width(pos)
     idx, offset = _stencil(n, H_DIV)
     with dr.suspend_grad():
-        u4 = _gather(pos, idx) + offset
-        ray4 = _rays(sensor, u4, dr.gather(mi.Float, mi.Float(time), idx)
+        u3 = _gather(pos, idx) + offset
+        ray3 = _rays(sensor, u3, dr.gather(mi.Float, mi.Float(time), idx)
                      if dr.width(time) > 1 else time)
-    jo4 = tuple(_gather(j, idx) for j in jo)
-    jd4 = tuple(_gather(j, idx) for j in jd)
-    ray4 = mi.Ray3f(dr.detach(ray4.o), dr.detach(ray4.d))
-    V4 = _field(pairs, ray4, jo4, jd4, settings.warp_points, settings.warp_epsilon,
+    jo3 = tuple(_gather(j, idx) for j in jo)
+    jd3 = tuple(_gather(j, idx) for j in jd)
+    ray3 = mi.Ray3f(dr.detach(ray3.o), dr.detach(ray3.d))
+    V3 = _field(pairs, ray3, jo3, jd3, settings.warp_points, settings.warp_epsilon,
                 refine=settings.warp_refine)
-    V, div = _value_and_divergence(V4, n, H_DIV)
+    V, div = _value_and_divergence(V3, n, H_DIV)
     return pos + V, 1.0 + div
 
 
@@ -494,20 +494,20 @@ def _direction_warp(integ, pairs, si, si_att, d, dist, infinite, moving_d=None):
     e1, e2 = mi.coordinate_system(d)
     n = dr.width(d)
     idx, offset = _stencil(n, H_EM)
-    e1_4, e2_4 = _gather(e1, idx), _gather(e2, idx)
-    d4 = dr.normalize(_gather(dr.detach(d), idx) + offset.x * e1_4 + offset.y * e2_4)
-    o4 = _gather(dr.detach(si.p), idx)
-    dist4 = dr.gather(mi.Float, dist, idx)
-    inf4 = dr.gather(mi.Bool, infinite, idx)
-    ray4 = mi.Ray3f(o4, d4)
-    ray4.maxt = dr.select(inf4, dr.largest(mi.Float), dist4)
+    e1_3, e2_3 = _gather(e1, idx), _gather(e2, idx)
+    d3 = dr.normalize(_gather(dr.detach(d), idx) + offset.x * e1_3 + offset.y * e2_3)
+    o3 = _gather(dr.detach(si.p), idx)
+    dist3 = dr.gather(mi.Float, dist, idx)
+    inf3 = dr.gather(mi.Bool, infinite, idx)
+    ray3 = mi.Ray3f(o3, d3)
+    ray3.maxt = dr.select(inf3, dr.largest(mi.Float), dist3)
     o_att = _gather(si_att.p, idx)
     zero = mi.Vector3f(0.0)
     eps = integ.settings.warp_shadow_epsilon
-    moving = None if moving_d is None else (o_att, moving_d(o_att, o4, d4, dist4, inf4))
-    V4 = _field(pairs, ray4, (zero, zero), (e1_4, e2_4), integ.settings.warp_points, eps,
+    moving = None if moving_d is None else (o_att, moving_d(o_att, o3, d3, dist3, inf3))
+    V3 = _field(pairs, ray3, (zero, zero), (e1_3, e2_3), integ.settings.warp_points, eps,
                 moving, 1.0 / (K_EM * eps) ** 3, integ.settings.warp_refine, NEAR)
-    V, div = _value_and_divergence(V4, n, H_EM)
+    V, div = _value_and_divergence(V3, n, H_EM)
     return V.x * e1 + V.y * e2, 1.0 + div
 
 

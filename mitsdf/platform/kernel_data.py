@@ -8,12 +8,11 @@ variable: editing a parameter changes values and compiles nothing, and loading t
 again compiles nothing either.
 """
 
-import contextlib
-import threading
-
 import drjit as dr
 import mitsuba as mi
 import numpy as np
+
+from mitsdf.platform.scopes import Scope
 
 
 def opaque_values(spec):
@@ -61,20 +60,11 @@ def from_numpy(kind, *columns):
     return kind(*out)
 
 
-_own = threading.local()     # own_arrays' depth, per thread (``depth``)
-
-
-@contextlib.contextmanager
-def own_arrays():
-    """Within it ``host_aligned`` passes everything through: for integrators, whose rays are
-    made by Dr.Jit (the sensor's, the shading point's), never NumPy memory. Why: its walk of
-    a ray's fields cost about 0.08 ms per ``sdf_phong`` frame (4x4, interleaved), a frame
-    whose whole tracing is about 1.5 ms."""
-    _own.depth = getattr(_own, "depth", 0) + 1
-    try:
-        yield
-    finally:
-        _own.depth -= 1
+# Within ``own_arrays()`` ``host_aligned`` passes everything through: for integrators, whose
+# rays are made by Dr.Jit (the sensor's, the shading point's), never NumPy memory. Why: its
+# walk of a ray's fields cost about 0.08 ms per ``sdf_phong`` frame (4x4, interleaved), a frame
+# whose whole tracing is about 1.5 ms.
+own_arrays = Scope()
 
 
 def host_aligned(value):
@@ -91,8 +81,7 @@ def host_aligned(value):
     own allocations are aligned, so only such mapped memory is copied (one host copy per
     component); a ray computed lazily from NumPy arrays reads them in its own kernel, which
     no copy here can reach: evaluate it (``dr.eval``) or make it from ``from_numpy``'s arrays."""
-    if (getattr(_own, "depth", 0) or dr.flag(dr.JitFlag.FreezingScope)
-            or dr.flag(dr.JitFlag.SymbolicScope)):
+    if own_arrays or dr.flag(dr.JitFlag.FreezingScope) or dr.flag(dr.JitFlag.SymbolicScope):
         return value
     fields = getattr(type(value), "DRJIT_STRUCT", None)
     if fields is not None:

@@ -37,12 +37,11 @@ against 70.7 ms, 64 of them 33.6 against 36.0; 64 spheres of which every fourth 
 (``mitsdf_studies.speed_gaps``) 22.8 against 24.3 (25 runs), the analytic peer 14.5.
 """
 
-import contextlib
-
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from mitsdf.platform.scopes import Scope
 from mitsdf.shapes import bounds
 from mitsdf.shapes.hierarchy import NO_SHAPE, node_boxes, split, threaded, threaded_walk
 from mitsdf.trace import shape_trace
@@ -61,21 +60,12 @@ def world_box(record, lo_key, hi_key):
 # Visits of marched shapes that the shadow rays' walk may defer to a packed list, per ray on
 # average (``BroadPhase._deferred``; 0: none, every march in the walk).
 DEFER_PER_RAY = 4
-_in_place = [0]     # walks_in_place's depth
-
-
-@contextlib.contextmanager
-def walks_in_place():
-    """Within it no shadow test defers (``BroadPhase.deferred`` is empty): for derivative
-    renders. The deferral evaluates what the test needs when it runs, and a derivative
-    render's passes are lazy: RBIntegrator's primal pass, whose outputs ``sdf_phong`` does not
-    use, was evaluated for its shadow test alone (measured: a reverse-mode render of 64
-    spheres, hard shadows, 128^2, 100-102 ms against 83 in place, the same gradient)."""
-    _in_place[0] += 1
-    try:
-        yield
-    finally:
-        _in_place[0] -= 1
+# Within ``walks_in_place()`` no shadow test defers (``BroadPhase.deferred`` is empty): for
+# derivative renders. The deferral evaluates what the test needs when it runs, and a
+# derivative render's passes are lazy: RBIntegrator's primal pass, whose outputs ``sdf_phong``
+# does not use, was evaluated for its shadow test alone (measured: a reverse-mode render of 64
+# spheres, hard shadows, 128^2, 100-102 ms against 83 in place, the same gradient).
+walks_in_place = Scope()
 
 
 class Hierarchy:
@@ -207,7 +197,7 @@ class BroadPhase:
         """The families whose visits ``blocked`` (``soft``: ``soft_shadow``) defers
         (``_deferred``): the marched ones, outside symbolic code and frozen functions (which
         cannot evaluate in between) and derivative renders (``walks_in_place``); empty: none."""
-        if (DEFER_PER_RAY <= 0 or _in_place[0] or dr.flag(dr.JitFlag.SymbolicScope)
+        if (DEFER_PER_RAY <= 0 or walks_in_place or dr.flag(dr.JitFlag.SymbolicScope)
                 or dr.flag(dr.JitFlag.FreezingScope)):
             return []
         return [f for f in self.boxed if not self._closed(f, settings, soft)]
